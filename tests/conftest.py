@@ -1,0 +1,48 @@
+"""Shared fixtures: the HOAP-2 and two example-robot-data humanoids."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import example_robot_data as erd
+import numpy as np
+import pytest
+
+from hoapcom.robot import Robot, SoleRect, load_hoap2
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+
+
+@pytest.fixture(scope="session")
+def hoap2() -> Robot:
+    return load_hoap2()
+
+
+def _erd_urdf(name: str) -> Path:
+    return Path(erd.load(name).urdf)
+
+
+@pytest.fixture(scope="session")
+def talos() -> Robot:
+    return Robot.from_urdf(
+        _erd_urdf("talos"),
+        feet=("left_sole_link", "right_sole_link"),
+        hand="gripper_right_base_link",
+        sole_rects=SoleRect.centred(0.20, 0.10),
+    )
+
+
+@pytest.fixture(scope="session")
+def romeo() -> Robot:
+    return Robot.from_urdf(
+        _erd_urdf("romeo"),
+        feet=("l_sole", "r_sole"),
+        hand="r_wrist",
+        sole_rects=SoleRect.centred(0.20, 0.10),
+    )
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20070410)

@@ -1,0 +1,1 @@
+"""Robot descriptions shipped with hoapcom (installed as the package ``hoapcom.urdf``)."""
