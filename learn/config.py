@@ -1,0 +1,126 @@
+"""Configuration of the learner: one frozen dataclass, validated on construction.
+
+Defaults are the paper's values where it gives one (Matsubara et al., ICRA 2007, section IV) and
+otherwise the suggestions of METHOD.md section 6 (marked "choose"). Every field names its source.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, NoReturn
+
+import numpy as np
+
+from learn.errors import LearnConfigError
+
+_INT = (int, np.integer)
+_REAL = (int, float, np.integer, np.floating)
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Hyper-parameters of the basis, the Gaussian policy and the actor-critic.
+
+    State units are the basis' normalised units (s_x in the paper's -1..0 box, t in seconds);
+    actions are CoM x velocities in m/s.
+    """
+
+    # --- features: 10 x 10 normalised Gaussians on an even grid (paper, section IV) ---
+    n_basis_x: int = 10  # paper: 10 x 10 grid
+    n_basis_t: int = 10  # paper: 10 x 10 grid
+    x_low: float = -1.0  # paper's box, s_x lower edge [box units]
+    x_high: float = 0.0  # paper's box, s_x upper edge [box units]
+    t_low: float = 0.5  # paper's box, t lower edge [s]
+    t_high: float = 4.0  # paper's box, t upper edge [s]
+    width_scale: float = 1.0  # METHOD.md suggestion (choose): Gaussian width = 1 grid spacing
+    normalized: bool = True  # METHOD.md suggestion (choose): features sum to 1
+    # --- policy (paper eq. 25) ---
+    sigma: float = 0.02  # METHOD.md "choose", about 0.02 [m/s]: exploration std
+    action_low: float = -0.3  # choose: clip of the executed action [m/s]
+    action_high: float = 0.3  # choose: clip of the executed action [m/s]
+    initial_mean: float = 0.0  # choose: mu everywhere at start [m/s] (CoM held still = baseline)
+    # --- actor-critic (Kimura & Kobayashi; METHOD.md section 6) ---
+    beta: float = 0.95  # METHOD.md suggestion (choose): trace decay and critic discount, [0, 1)
+    alpha_v: float = 0.2  # METHOD.md suggestion 0.1-0.3 (choose): critic step
+    eta: float = 0.05  # METHOD.md suggestion 0.01-0.1 (choose): alpha_theta = eta * sigma**2
+    use_critic: bool = True  # METHOD.md switch: False = GPOMDP/OLPOMDP (V = 0, delta = r)
+
+    def __post_init__(self) -> None:
+        """Coerce numbers to their field types and check every range."""
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.type in ("int", int):
+                if isinstance(value, bool) or not isinstance(value, _INT):
+                    _fail(f.name, value, "an integer >= 2")
+                object.__setattr__(self, f.name, int(value))
+            elif f.type in ("float", float):
+                if isinstance(value, bool) or not isinstance(value, _REAL):
+                    _fail(f.name, value, "a finite real number")
+                value = float(value)
+                if not math.isfinite(value):
+                    _fail(f.name, value, "a finite real number")
+                object.__setattr__(self, f.name, value)
+            elif f.type in ("bool", bool):
+                if not isinstance(value, bool | np.bool_):
+                    _fail(f.name, value, "True or False")
+                object.__setattr__(self, f.name, bool(value))
+        for name in ("n_basis_x", "n_basis_t"):
+            if getattr(self, name) < 2:
+                _fail(name, getattr(self, name), "an integer >= 2 (a grid needs a spacing)")
+        for lo, hi in (("x_low", "x_high"), ("t_low", "t_high"), ("action_low", "action_high")):
+            if not getattr(self, lo) < getattr(self, hi):
+                _fail(
+                    lo,
+                    getattr(self, lo),
+                    f"a number < {hi} = {getattr(self, hi)!r}",
+                )
+        for name in ("width_scale", "sigma", "alpha_v", "eta"):
+            if not getattr(self, name) > 0.0:
+                _fail(name, getattr(self, name), "a finite number > 0")
+        if not 0.0 <= self.beta < 1.0:
+            _fail("beta", self.beta, "0 <= beta < 1")
+        if not self.action_low <= self.initial_mean <= self.action_high:
+            _fail(
+                "initial_mean",
+                self.initial_mean,
+                f"[action_low, action_high] = [{self.action_low}, {self.action_high}]",
+            )
+        if not math.isfinite(self.alpha_theta) or self.alpha_theta <= 0.0:
+            _fail("eta", self.eta, "a number with 0 < eta * sigma**2 < inf")
+
+    @property
+    def alpha_theta(self) -> float:
+        """Actor step size alpha_theta = eta * sigma**2 [(m/s)^2 per unit of eta]."""
+        return self.eta * self.sigma**2
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the fields as a plain, JSON-serialisable dict."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> LearnerConfig:
+        """Build a config from a mapping; missing keys take defaults, unknown keys are refused."""
+        valid = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(d) - set(valid))
+        if unknown:
+            raise LearnConfigError(
+                f"unknown LearnerConfig key(s) {unknown}; valid keys are {valid}",
+                field=unknown[0],
+                value=d[unknown[0]],
+            )
+        return cls(**dict(d))
+
+    def replace(self, **changes: Any) -> LearnerConfig:
+        """Return a copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _fail(name: str, value: object, allowed: str) -> NoReturn:
+    raise LearnConfigError(
+        f"LearnerConfig.{name} = {value!r} is out of range: allowed is {allowed}",
+        field=name,
+        value=value,
+    )

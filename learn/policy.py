@@ -1,0 +1,116 @@
+"""Gaussian policy with a linear mean over basis features (paper eq. 25).
+
+``a ~ N(mu, sigma^2)``, ``mu = theta^T phi(x)``; ``a`` and ``mu`` in m/s, ``phi`` dimensionless.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from learn.basis import GaussianBasis
+from learn.errors import LearnConfigError, StateError
+
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+class GaussianPolicy:
+    """Gaussian policy ``N(theta^T phi, sigma^2)`` with an optional clip of the executed action.
+
+    The clip ``[action_low, action_high]`` applies only to the action sent to the robot
+    (:meth:`clip`). :meth:`sample` returns the *unclipped* draw and :meth:`grad_log_prob` /
+    :meth:`log_prob` must be given that draw: it is what the Gaussian produced, so the score
+    ``(a - mu) / sigma^2 * phi`` stays an unbiased likelihood-ratio term. (With the default
+    sigma = 0.02 m/s and a 0.3 m/s clip, clipping matters only when mu itself is near the bound.)
+    """
+
+    def __init__(
+        self,
+        basis: GaussianBasis,
+        sigma: float,
+        theta: np.ndarray | None = None,
+        action_low: float | None = None,
+        action_high: float | None = None,
+    ) -> None:
+        """Build the policy. sigma > 0 [m/s]; theta (n_features,) [m/s], default zeros."""
+        if not (math.isfinite(sigma) and sigma > 0.0):
+            raise LearnConfigError(
+                f"GaussianPolicy.sigma = {sigma!r} is out of range: allowed is a finite number > 0",
+                field="sigma",
+                value=sigma,
+            )
+        lo = -math.inf if action_low is None else float(action_low)
+        hi = math.inf if action_high is None else float(action_high)
+        if not lo < hi:
+            raise LearnConfigError(
+                f"GaussianPolicy.action_low = {lo!r} is out of range: allowed is < action_high "
+                f"= {hi!r}",
+                field="action_low",
+                value=lo,
+            )
+        self.basis = basis
+        self.sigma = float(sigma)
+        self.action_low = lo
+        self.action_high = hi
+        self._theta = np.zeros(basis.n_features)
+        if theta is not None:
+            self.theta = theta
+
+    @property
+    def n_features(self) -> int:
+        """Length of theta and phi."""
+        return self.basis.n_features
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Mean weights (n_features,) [m/s], a read-only view; assign to replace (copied)."""
+        v = self._theta.view()
+        v.flags.writeable = False
+        return v
+
+    @theta.setter
+    def theta(self, value: np.ndarray) -> None:
+        value = np.array(value, dtype=float)  # copy
+        if value.shape != (self.n_features,):
+            raise StateError(f"theta must have shape ({self.n_features},), got {value.shape}")
+        self._theta = value
+
+    def _check_phi(self, phi: np.ndarray) -> None:
+        if phi.shape != (self.n_features,):
+            raise StateError(f"phi must have shape ({self.n_features},), got {phi.shape}")
+
+    def mean(self, phi: np.ndarray) -> float:
+        """Mean action mu = theta^T phi [m/s]; phi (n_features,)."""
+        self._check_phi(phi)
+        return float(self._theta @ phi)
+
+    def sample(self, phi: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """Draw one action: returns (a, mu) [m/s], ``a`` unclipped; one normal draw from rng."""
+        mu = self.mean(phi)
+        return mu + self.sigma * float(rng.standard_normal()), mu
+
+    def clip(self, a: float) -> float:
+        """Executed action: a clipped to [action_low, action_high] [m/s]."""
+        return min(max(a, self.action_low), self.action_high)
+
+    def log_prob(self, phi: np.ndarray, a: float) -> float:
+        """Log density of the (unclipped) action a [m/s] at features phi (n_features,)."""
+        z = (a - self.mean(phi)) / self.sigma
+        return -0.5 * z * z - math.log(self.sigma) - _LOG_SQRT_2PI
+
+    def grad_log_prob(self, phi: np.ndarray, a: float, out: np.ndarray | None = None) -> np.ndarray:
+        """Score d log pi / d theta = (a - mu) / sigma^2 * phi: (n_features,) [1/(m/s)].
+
+        ``a`` must be the unclipped sample. With ``out`` the result is written there.
+        """
+        coeff = (a - self.mean(phi)) / (self.sigma * self.sigma)
+        if out is None:
+            return coeff * phi
+        return np.multiply(phi, coeff, out=out)
+
+    def __repr__(self) -> str:
+        return (
+            f"GaussianPolicy(n_features={self.n_features}, sigma={self.sigma}, "
+            f"clip=[{self.action_low}, {self.action_high}])"
+        )
