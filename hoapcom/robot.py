@@ -114,7 +114,11 @@ class Robot:
     @property
     def mass(self) -> float:
         """Total mass [kg]."""
-        return float(sum(inertia.mass for inertia in self.model.inertias))
+        m = self.__dict__.get("_mass")
+        if m is None:
+            m = float(sum(inertia.mass for inertia in self.model.inertias))
+            object.__setattr__(self, "_mass", m)
+        return m
 
     @classmethod
     def from_urdf(
