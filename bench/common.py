@@ -53,5 +53,7 @@ def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
     sep = "|" + "|".join("---" for _ in columns) + "|"
     lines = [head, sep]
     for r in rows:
-        lines.append("| " + " | ".join(format(r[k], f) if f else str(r[k]) for _, k, f in columns) + " |")
+        lines.append(
+            "| " + " | ".join(format(r[k], f) if f else str(r[k]) for _, k, f in columns) + " |"
+        )
     return "\n".join(lines)

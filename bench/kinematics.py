@@ -23,7 +23,9 @@ from hoapcom.kinematics import Kinematics, load_hoap2  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20000)
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "kinematics.json")
+    ap.add_argument(
+        "--out", type=Path, default=Path(__file__).parent / "results" / "kinematics.json"
+    )
     a = ap.parse_args()
 
     robot = load_hoap2()
@@ -60,11 +62,24 @@ def main() -> None:
         r["variant"] = name
         rows.append(r)
     ratio = rows[1]["median_us"] / rows[0]["median_us"]
-    payload = {"benchmark": "kinematics tick", "machine": machine(), "results": rows,
-               "ratio_median": ratio}
+    payload = {
+        "benchmark": "kinematics tick",
+        "machine": machine(),
+        "results": rows,
+        "ratio_median": ratio,
+    }
     write_json(a.out, payload)
-    print(table(rows, [("variant", "variant", ""), ("median [us]", "median_us", ".1f"),
-                       ("p95 [us]", "p95_us", ".1f"), ("calls", "n", "d")]))
+    print(
+        table(
+            rows,
+            [
+                ("variant", "variant", ""),
+                ("median [us]", "median_us", ".1f"),
+                ("p95 [us]", "p95_us", ".1f"),
+                ("calls", "n", "d"),
+            ],
+        )
+    )
     print(f"\nwrapper / raw (median): {ratio:.2f}x   -> {a.out}")
 
 

@@ -54,7 +54,7 @@ def hoap2_urdf_path() -> Path:
 
 @dataclass(frozen=True)
 class SoleRect:
-    """Rectangle of a sole in its frame: x from ``x_min`` to ``x_max``, y from ``y_min`` to ``y_max`` [m]."""
+    """Sole rectangle in its frame [m]: x in [``x_min``, ``x_max``], y in [``y_min``, ``y_max``]."""
 
     x_min: float
     x_max: float
@@ -63,9 +63,7 @@ class SoleRect:
 
     def __post_init__(self) -> None:
         if not (self.x_min < self.x_max and self.y_min < self.y_max):
-            raise ConfigurationError(
-                f"SoleRect needs x_min < x_max and y_min < y_max, got {self}"
-            )
+            raise ConfigurationError(f"SoleRect needs x_min < x_max and y_min < y_max, got {self}")
 
     @classmethod
     def centred(cls, length: float, width: float) -> SoleRect:
@@ -142,8 +140,10 @@ class Robot:
         """
         path = Path(urdf)
         if not path.is_file():
-            raise ModelError(f"URDF file not found: {path} (check the path; for the HOAP-2 use "
-                             "hoapcom.robot.hoap2_urdf_path())")
+            raise ModelError(
+                f"URDF file not found: {path} (check the path; for the HOAP-2 use "
+                "hoapcom.robot.hoap2_urdf_path())"
+            )
         try:
             ET.parse(path)
         except ET.ParseError as exc:

@@ -59,14 +59,16 @@ def _check_jacobians(robot: Robot, rng: np.random.Generator, n_configs: int) -> 
         primary = kin.primary_task_jacobian().copy()
         J_hand = kin.hand_jacobian().copy()
 
-        fd_com = _fd(lambda x: kin.update(x, *base).com, q)
+        fd_com = _fd(lambda x, b=base: kin.update(x, *b).com, q)
         np.testing.assert_allclose(J_com, fd_com, atol=1e-6)
         for f in frames:
-            fd_lin = _fd(lambda x, f=f: kin.update(x, *base).position(f), q)
+            fd_lin = _fd(lambda x, f=f, b=base: kin.update(x, *b).position(f), q)
             np.testing.assert_allclose(J[f][:3], fd_lin, atol=1e-6, err_msg=f)
             np.testing.assert_allclose(J[f][3:], _fd_rot(kin, f, q, base), atol=1e-6, err_msg=f)
         for f in robot.feet:
-            fd_rel = _fd(lambda x, f=f: (lambda k: k.com - k.position(f))(kin.update(x, *base)), q)
+            fd_rel = _fd(
+                lambda x, f=f, b=base: (lambda k: k.com - k.position(f))(kin.update(x, *b)), q
+            )
             np.testing.assert_allclose(J_rel[f], fd_rel, atol=1e-6, err_msg=f)
         left, right = robot.feet
         np.testing.assert_allclose(
@@ -158,22 +160,33 @@ def test_malformed_urdf(tmp_path) -> None:
     p.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(ModelError, match="malformed"):
         load_hoap2(p)
-    p.write_text("<robot name='x'><joint name='j' type='revolute'><parent link='a'/></joint></robot>")
+    p.write_text(
+        "<robot name='x'><joint name='j' type='revolute'><parent link='a'/></joint></robot>"
+    )
     with pytest.raises(ModelError):
         load_hoap2(p)
 
 
 def test_unknown_frame_and_joint(hoap2: Robot) -> None:
     with pytest.raises(FrameNotFound, match="l_foot_tip"):
-        Robot.from_urdf(hoap2.urdf_path, feet=("l_foot_tip", "r_sole"), hand="r_fist",
-                        sole_rects=SoleRect.centred(0.1, 0.06))
+        Robot.from_urdf(
+            hoap2.urdf_path,
+            feet=("l_foot_tip", "r_sole"),
+            hand="r_fist",
+            sole_rects=SoleRect.centred(0.1, 0.06),
+        )
     with pytest.raises(JointNotFound, match="elbow_x"):
         hoap2.joint_index("elbow_x")
     with pytest.raises(JointNotFound):
         hoap2.group("tail")
     with pytest.raises(JointNotFound, match="knee_z"):
-        Robot.from_urdf(hoap2.urdf_path, feet=("l_sole", "r_sole"), hand="r_fist",
-                        sole_rects=SoleRect.centred(0.1, 0.06), standing={"knee_z": 0.1})
+        Robot.from_urdf(
+            hoap2.urdf_path,
+            feet=("l_sole", "r_sole"),
+            hand="r_fist",
+            sole_rects=SoleRect.centred(0.1, 0.06),
+            standing={"knee_z": 0.1},
+        )
     kin = Kinematics(hoap2).update(hoap2.standing)
     with pytest.raises(FrameNotFound):
         kin.position("no_such_frame")
@@ -197,6 +210,8 @@ def test_bad_configuration(hoap2: Robot) -> None:
 
 
 def test_import_does_not_pull_pybullet() -> None:
-    code = "import sys, hoapcom.kinematics; print('pybullet' in sys.modules, 'learn' in sys.modules)"
+    code = (
+        "import sys, hoapcom.kinematics; print('pybullet' in sys.modules, 'learn' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

@@ -20,15 +20,22 @@ def client():
 
 def _load(client: int, robot: Robot, fixed: bool, pos=(0, 0, 0), quat=(0, 0, 0, 1)) -> int:
     return pb.loadURDF(
-        str(robot.urdf_path), pos, quat, useFixedBase=fixed,
-        flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client,
+        str(robot.urdf_path),
+        pos,
+        quat,
+        useFixedBase=fixed,
+        flags=pb.URDF_USE_INERTIA_FROM_FILE,
+        physicsClientId=client,
     )
 
 
 def test_total_mass_and_link_masses(client: int, hoap2: Robot) -> None:
     body = _load(client, hoap2, fixed=False)
-    masses = {pb.getBodyInfo(body, physicsClientId=client)[0].decode(): pb.getDynamicsInfo(
-        body, -1, physicsClientId=client)[0]}
+    masses = {
+        pb.getBodyInfo(body, physicsClientId=client)[0].decode(): pb.getDynamicsInfo(
+            body, -1, physicsClientId=client
+        )[0]
+    }
     for j in range(pb.getNumJoints(body, physicsClientId=client)):
         name = pb.getJointInfo(body, j, physicsClientId=client)[12].decode()
         masses[name] = pb.getDynamicsInfo(body, j, physicsClientId=client)[0]
@@ -56,12 +63,14 @@ def test_frames_and_com_at_random_configurations(client: int, hoap2: Robot, rng)
         # resetBase... places the inertial frame: shift so the link frame sits at `pos`.
         R = pin.Quaternion(quat).toRotationMatrix()
         pb.resetBasePositionAndOrientation(
-            body, pos + R @ np.array(base_info[3]), quat, physicsClientId=client)
+            body, pos + R @ np.array(base_info[3]), quat, physicsClientId=client
+        )
         for j, name in movable:
             pb.resetJointState(body, j, q[hoap2.joint_index(name)], physicsClientId=client)
         kin.update(q, pos, quat)
-        states = pb.getLinkStates(body, list(range(nj)), computeForwardKinematics=True,
-                                  physicsClientId=client)
+        states = pb.getLinkStates(
+            body, list(range(nj)), computeForwardKinematics=True, physicsClientId=client
+        )
         for name, st in zip(link_names, states, strict=True):
             np.testing.assert_allclose(st[4], kin.position(name), atol=1e-6, err_msg=name)
             R_pb = np.array(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)

@@ -65,8 +65,14 @@ def test_limits_match_sheet(hoap2: Robot) -> None:
 def test_committed_urdf_is_generator_output(tmp_path) -> None:
     out = tmp_path / "hoap2.urdf"
     subprocess.run(
-        [sys.executable, str(REPO / "tools" / "make_hoap2_urdf.py"), "--params", str(PARAMS),
-         "--out", str(out)],
+        [
+            sys.executable,
+            str(REPO / "tools" / "make_hoap2_urdf.py"),
+            "--params",
+            str(PARAMS),
+            "--out",
+            str(out),
+        ],
         check=True,
         capture_output=True,
     )
@@ -115,7 +121,11 @@ def test_hip_order_is_yaw_roll_pitch(hoap2: Robot) -> None:
 
 def test_groups_cover_sheet_names() -> None:
     assert HOAP2_GROUPS["right_arm"] == (
-        "r_shoulder_pitch", "r_shoulder_roll", "r_upper_arm_yaw", "r_elbow")
+        "r_shoulder_pitch",
+        "r_shoulder_roll",
+        "r_upper_arm_yaw",
+        "r_elbow",
+    )
 
 
 def test_mass_matches_pinocchio_data(hoap2: Robot) -> None:

@@ -16,9 +16,19 @@ from .conftest import REPO
 def wheel(tmp_path_factory) -> str:
     out = tmp_path_factory.mktemp("dist")
     subprocess.run(
-        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(out),
-         str(REPO)],
-        check=True, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "build",
+            "--wheel",
+            "--no-isolation",
+            "--outdir",
+            str(out),
+            str(REPO),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
     )
     (whl,) = out.glob("hoapcom-*.whl")
     return str(whl)
@@ -39,15 +49,35 @@ def test_installed_wheel_loads_model(wheel: str, tmp_path) -> None:
     ``sys.path``, so ``hoapcom`` (and its URDF) must come from the wheel, not the source tree.
     """
     site = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q",
-                    "--target", str(site), wheel], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "-q",
+            "--target",
+            str(site),
+            wheel,
+        ],
+        check=True,
+        capture_output=True,
+    )
     code = (
         "import hoapcom, hoapcom.robot as r, hoapcom.kinematics as k; rob = r.load_hoap2();"
         "print(hoapcom.__file__); print(r.hoap2_urdf_path()); print(round(rob.mass, 3), rob.n)"
     )
     env = dict(os.environ, PYTHONPATH=str(site))
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=tmp_path, env=env, check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        check=True,
+    )
     pkg, path, numbers = res.stdout.strip().splitlines()
     assert pkg.startswith(str(site)) and path.startswith(str(site)), res.stdout
     assert str(REPO) not in pkg + path

@@ -92,6 +92,11 @@ class PendulumPidConfig:
     derivative_cutoff_hz: float = 40.0  # Hz, choose: first-order low-pass on the finite
     #                                     difference e_dot; 0 disables. 40 Hz is ~40x the
     #                                     closed-loop bandwidth (6 rad/s): < 1.5 deg phase lag
+    derivative_on_measurement: bool = True  # choose: the D term differentiates -x_dot... see
+    #   below: e_dot = d(x_dot)/dt instead of d(x_dot - v_ref)/dt. Same closed-loop poles (the
+    #   characteristic polynomial does not involve v_ref), no derivative kick when the policy
+    #   changes v_ref every 50 ms (a kick of K_D dv moves p_obj 4 cm for dv = 0.1 m/s). False is
+    #   the paper's eq. 10 as printed.
     check_stability: bool = True  # raise if the gains fail Routh–Hurwitz at omega2 (set False
     #                               only to study unstable gains)
 
@@ -145,7 +150,8 @@ class InvertedPendulumPid:
     One :meth:`step` per control tick (period ``dt``):
 
     1. ``e = x_dot - v_ref``;
-    2. ``e_dot``: finite difference of e, low-passed (first order, ``derivative_cutoff_hz``);
+    2. ``e_dot``: finite difference of e (of x_dot alone with ``derivative_on_measurement``),
+       low-passed (first order, ``derivative_cutoff_hz``);
        zero on the first tick after :meth:`reset` (no derivative kick from the initial state);
     3. ``int_e += e dt`` (then clipped per axis to ``+-integral_limit``);
     4. ``p_obj += (K_P e + K_I int_e + K_D e_dot) dt``;
@@ -282,16 +288,18 @@ class InvertedPendulumPid:
         dt = self.dt
         e, e_prev, e_dot, int_e, tmp = self._e, self._e_prev, self._e_dot, self._int_e, self._tmp
         np.subtract(com_vel_xy, v_ref_xy, out=e)
+        # the differentiated signal: e, or x_dot alone (derivative on measurement)
+        d_sig = com_vel_xy if c.derivative_on_measurement else e
         if self._first:
-            e_prev[:] = e
+            e_prev[:] = d_sig
             self._first = False
         # e_dot: low-passed finite difference
-        np.subtract(e, e_prev, out=tmp)
+        np.subtract(d_sig, e_prev, out=tmp)
         tmp *= 1.0 / dt
         tmp -= e_dot
         tmp *= self._alpha
         e_dot += tmp
-        e_prev[:] = e
+        e_prev[:] = d_sig
         # integral of e (increment kept in tmp for the anti-windup)
         np.multiply(e, dt, out=tmp)
         int_e += tmp

@@ -234,16 +234,25 @@ def test_outer_loop_law() -> None:
     np.testing.assert_allclose(out, [-3.0, -3.0])
 
 
-@pytest.mark.parametrize("k_c", [1.0, 2.0, 4.0])
-def test_outer_loop_moves_to_and_holds_a_position_after_a_push(k_c: float) -> None:
-    cfg = PendulumPidConfig(k_c=k_c)
+# With the derivative on the measurement, K_C = 4 leaves an oscillatory pair (-1.30 +- 7.0j)
+# almost as slow as the real pole (-1.195): a single decay rate does not describe the error there.
+@pytest.mark.parametrize(
+    ("k_c", "on_measurement"),
+    [(1.0, False), (2.0, False), (4.0, False), (1.0, True), (2.0, True)],
+)
+def test_outer_loop_moves_to_and_holds_a_position_after_a_push(
+    k_c: float, on_measurement: bool
+) -> None:
+    cfg = PendulumPidConfig(k_c=k_c, derivative_on_measurement=on_measurement)
     # the outer-loop closed loop: (s^3 + w^2 K_D s^2 + w^2 (K_P-1) s + w^2 K_I) s
-    #   + w^2 K_C (K_D s^2 + K_P s + K_I) = 0, derived by hand with v_ref = K_C (x_ref - x)
+    #   + w^2 K_C (K_D s^2 + K_P s + K_I) = 0, derived by hand with v_ref = K_C (x_ref - x);
+    #   with the derivative on the measurement the K_D K_C s^2 term is absent
+    kd_kc = 0.0 if on_measurement else cfg.k_d * k_c
     quartic = np.roots(
         [
             1.0,
             W2 * cfg.k_d,
-            W2 * (cfg.k_p - 1.0 + cfg.k_d * k_c),
+            W2 * (cfg.k_p - 1.0 + kd_kc),
             W2 * (cfg.k_i + cfg.k_p * k_c),
             W2 * cfg.k_i * k_c,
         ]

@@ -1,0 +1,293 @@
+"""The whole-body balance-and-punch controller of the paper (METHOD.md 3), one tick at a time.
+
+Chain per control tick (period ``dt``):
+
+1. Inverted-pendulum PID (eq. 7-11): target CoM velocity ``v_ref`` (x from the policy, or the
+   outer loop ``K_C`` that holds the CoM; y always the outer loop) -> objective ZMP ``p_obj``,
+   clamped to the support polygon.
+2. ZMP compensation (eq. 3-6): ``p_obj`` -> CoM offset ``dr`` and CoM velocity command.
+3. Redundancy resolution (eq. 12-15, 24; the QP of METHOD 3.5 by default): CoM velocity relative
+   to both feet plus feet kept flat (level 1), right-fist punch in the null space (level 2).
+4. Integrate ``q_dot`` into joint targets for the position servos (METHOD 3.6).
+
+The controller runs on its *reference model*: the joint targets it integrates, with both feet
+fixed at their initial world poses. CoM position and velocity fed to the PID are the model's
+(noise-free, exactly what the servos are asked to follow); the physical robot follows through its
+position servos, and the ZMP compensation makes the model's motion dynamically consistent with
+``p_obj``. Measured quantities (ZMP) are used only for the optional measured-ZMP correction of the
+compensation and for monitoring. This module imports no simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from hoapcom.control.compensation import ZmpCompensationConfig, ZmpCompensator
+from hoapcom.control.pendulum import InvertedPendulumPid, PendulumPidConfig
+from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
+from hoapcom.control.zmp import SupportRegion
+from hoapcom.errors import ConfigError
+from hoapcom.kinematics import Kinematics
+from hoapcom.robot import Robot
+
+__all__ = ["BalanceConfig", "BalanceController", "TickOutput"]
+
+
+def _numbers(obj: object) -> dict:
+    """Copies of the owned arrays and the scalars among ``obj``'s attributes."""
+    out: dict = {}
+    for k, v in vars(obj).items():
+        if isinstance(v, np.ndarray):
+            if v.base is None:
+                out[k] = v.copy()
+        elif isinstance(v, (bool, int, float)):
+            out[k] = v
+        elif isinstance(v, list) and all(isinstance(a, np.ndarray) for a in v):
+            out[k] = [a.copy() for a in v]
+    return out
+
+
+def _load_numbers(obj: object, numbers: dict) -> None:
+    d = vars(obj)
+    for k, v in numbers.items():
+        cur = d.get(k)
+        if isinstance(v, np.ndarray) and isinstance(cur, np.ndarray) and cur.shape == v.shape:
+            cur.flags.writeable = True
+            cur[...] = v
+        elif isinstance(v, list):
+            d[k] = [a.copy() for a in v]
+        elif isinstance(v, np.ndarray):
+            d[k] = v.copy()
+        else:
+            d[k] = v
+
+
+G = 9.81
+
+
+def _pos(name: str, v: float) -> None:
+    if not (math.isfinite(v) and v > 0.0):
+        raise ConfigError(f"BalanceConfig.{name} = {v!r} is out of range; allowed: finite, > 0")
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """Gains of the balance controller. Feedback gains are 1/s (error -> velocity)."""
+
+    pid: PendulumPidConfig = field(default_factory=PendulumPidConfig)
+    compensation: ZmpCompensationConfig = field(default_factory=ZmpCompensationConfig)
+    redundancy: RedundancyConfig | None = None  # None: the paper's weights for this robot
+    k_com: float = 20.0  # 1/s, choose (METHOD 3.4 "close the loop ... with P terms"): CoM
+    #                      position (model) -> compensation's desired CoM; 50 ms time constant
+    k_foot_rot: float = 20.0  # 1/s, choose: sole orientation relative to the torso
+    k_hand: float = 20.0  # 1/s, METHOD 3.4 K_ra (choose): fist position, torso frame
+    joint_limit_margin: float = 0.01  # rad, choose: targets stay this far inside the limits
+    velocity_limit_scale: float = 5.0  # choose (docs/control.md): QP velocity bounds = scale x the
+    #   data sheet's 5 rad/s, a Webots placeholder. At 1.0 the elbow cannot follow the paper's punch
+    #   near full stretch (it needs 24 rad/s) and the baseline hit is 2.3x weaker than the paper's.
+
+    def __post_init__(self) -> None:
+        for name in ("k_com", "k_foot_rot", "k_hand"):
+            _pos(name, getattr(self, name))
+        _pos("velocity_limit_scale", self.velocity_limit_scale)
+        m = self.joint_limit_margin
+        if not (math.isfinite(m) and 0.0 <= m < 0.2):
+            raise ConfigError(
+                f"BalanceConfig.joint_limit_margin = {m!r} rad is out of range; allowed [0, 0.2)"
+            )
+
+
+@dataclass
+class TickOutput:
+    """What one tick produced (views into controller buffers; copy to keep)."""
+
+    q_target: np.ndarray  # (n,) rad
+    q_dot: np.ndarray  # (n,) rad/s
+    p_obj: np.ndarray  # (2,) m, world
+    com: np.ndarray  # (3,) m, world, reference model
+    com_vel_cmd: np.ndarray  # (2,) m/s, world
+    fist_torso: np.ndarray  # (3,) m, fist position in the torso frame (model)
+
+
+class BalanceController:
+    """Inverted-pendulum PID + ZMP compensation + redundancy resolution for one robot.
+
+    ``reset(q0, feet_world)`` starts from joint angles ``q0`` with the left sole at ``lfoot``
+    (position (3,) m, rotation (3, 3)) in the world; ``tick(t, v_ref_x, fist_x, fist_x_dot)``
+    advances one period and returns the joint targets.
+    """
+
+    def __init__(self, robot: Robot, dt: float, config: BalanceConfig | None = None) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt = {dt!r} s is out of range; allowed: finite, > 0 s")
+        self.robot = robot
+        self.dt = float(dt)
+        self.config = cfg = config or BalanceConfig()
+        red = cfg.redundancy or RedundancyConfig.from_right_arm_mask(robot.mask("right_arm"))
+        self.solver = RedundancySolver(red)
+        self.pid = InvertedPendulumPid(cfg.pid, dt)
+        self.comp = ZmpCompensator(cfg.compensation, dt, robot.mass)
+        self.kin = Kinematics(robot)
+        m = cfg.joint_limit_margin
+        self._q_lo = robot.q_min + m
+        self._q_hi = robot.q_max - m
+        self._v_max = robot.v_max * cfg.velocity_limit_scale
+        self._q = robot.standing.copy()
+        self._q_dot = np.zeros(robot.n)
+        self._v1 = np.zeros(12)
+        self._v2 = np.zeros(3)
+        self._v_ref = np.zeros(2)
+        self._com_vel = np.zeros(2)
+        self._R_wt = np.eye(3)  # torso orientation in the world (model), previous tick
+        self._quat = np.array([0.0, 0.0, 0.0, 1.0])
+        self.region: SupportRegion | None = None
+        self.ticks = 0
+
+    # ------------------------------------------------------------------------------------------
+    def reset(
+        self, q0: np.ndarray, lfoot_position: np.ndarray, lfoot_rotation: np.ndarray | None = None
+    ) -> None:
+        """Start at joint angles ``q0`` (n,) rad with the left sole at the given world pose."""
+        robot = self.robot
+        self._q[:] = robot.check_q(q0)
+        self._q_dot[:] = 0.0
+        R_lf = np.eye(3) if lfoot_rotation is None else np.asarray(lfoot_rotation, float)
+        kin = self.kin.update(self._q)
+        lf, rf = robot.feet
+        # torso orientation such that the left sole has its world orientation
+        self._R_wt = R_lf @ kin.rotation(lf).T
+        self._update_kin()
+        self._origin = np.asarray(lfoot_position, float) - self.kin.position(lf)
+        self.feet_world = [self._origin + self.kin.position(f) for f in (lf, rf)]
+        self._R_foot_torso0 = [self._R_wt.T @ self.kin.rotation(f) for f in (lf, rf)]
+        com = self._origin + self.kin.com
+        self.com_nominal = com.copy()
+        self.z_floor = float(self.feet_world[0][2])
+        self.region = SupportRegion(
+            self.kin.support_polygon() + self._origin[:2], self.config.pid.zmp_margin
+        )
+        self.pid.reset(com[:2], com[:2])
+        self.comp.reset()
+        self._com_vel[:] = 0.0
+        fist = self._R_wt.T @ self.kin.position(robot.hand)
+        self.fist_hold = fist.copy()  # y, z held; x from the punch reference
+        self.ticks = 0
+
+    def _update_kin(self) -> None:
+        R = self._R_wt
+        self._quat[:] = pin.Quaternion(R).coeffs()
+        self.kin.update(self._q, None, self._quat)
+
+    @property
+    def q_target(self) -> np.ndarray:
+        """(n,) rad, current joint targets (read-only copy)."""
+        return self._q.copy()
+
+    def com_model(self) -> np.ndarray:
+        """(3,) m, world: CoM of the reference model at the current targets."""
+        return self.feet_world[0] - self.kin.position(self.robot.feet[0]) + self.kin.com
+
+    # ------------------------------------------------------------------------------------------
+    def tick(
+        self,
+        v_ref_x: float | None,
+        fist_x: float,
+        fist_x_dot: float,
+        p_meas: np.ndarray | None = None,
+    ) -> TickOutput:
+        """One control period.
+
+        ``v_ref_x``: target CoM x velocity [m/s] (None: hold the initial CoM x, outer loop);
+        ``fist_x``, ``fist_x_dot``: right-fist x reference [m] and its rate [m/s], torso frame;
+        ``p_meas``: measured ZMP (2,) m world, for the optional compensation correction.
+        """
+        cfg = self.config
+        robot = self.robot
+        kin = self.kin
+        lf, rf = robot.feet
+        # The model's world frame is anchored at the left sole (fixed in the world by definition)
+        self._origin = self.feet_world[0] - kin.position(lf)
+        com = self._origin + kin.com
+        # 1. inverted-pendulum PID on the model CoM
+        self.pid.outer_loop(self.pid.hold_reference, com[:2], out=self._v_ref)
+        if v_ref_x is not None:
+            self._v_ref[0] = v_ref_x
+        p_obj = self.pid.step(self._com_vel, self._v_ref, self.region)
+        # 2. ZMP compensation: CoM offset whose cart-table ZMP is p_obj
+        h = float(com[2] - self.z_floor)
+        vel = self.comp.step(self.com_nominal[:2], p_obj, robot.mass * G, h, p_meas)
+        self._com_vel[:] = vel
+        # desired CoM = nominal + offset (x, y), nominal height; P feedback on the model error
+        c_des_xy = self.com_nominal[:2] + self.comp.offset
+        v1 = self._v1
+        kc = cfg.k_com
+        vx = vel[0] + kc * (c_des_xy[0] - com[0])
+        vy = vel[1] + kc * (c_des_xy[1] - com[1])
+        vz = kc * (self.com_nominal[2] - com[2])
+        # CoM relative to each sole: the soles are fixed in the world, so the same velocity, with
+        # the feet's drift (model) folded into the position error
+        for k, f in enumerate((lf, rf)):
+            drift = (self._origin + kin.position(f)) - self.feet_world[k]
+            v1[3 * k + 0] = vx + kc * drift[0]
+            v1[3 * k + 1] = vy + kc * drift[1]
+            v1[3 * k + 2] = vz + kc * drift[2]
+            R_ft = self._R_wt.T @ kin.rotation(f)  # sole in the torso frame
+            err = pin.log3(self._R_foot_torso0[k] @ R_ft.T)  # torso axes
+            v1[6 + 3 * k : 9 + 3 * k] = cfg.k_foot_rot * (self._R_wt @ err)
+        # 3. fist task in the torso frame, expressed in world-aligned axes
+        R = self._R_wt
+        fist = R.T @ kin.position(robot.hand)
+        kh = cfg.k_hand
+        v_t = np.array(
+            [
+                fist_x_dot + kh * (fist_x - fist[0]),
+                kh * (self.fist_hold[1] - fist[1]),
+                kh * (self.fist_hold[2] - fist[2]),
+            ]
+        )
+        self._v2[:] = R @ v_t
+        lb, ub = velocity_bounds(self._q, self._q_lo, self._q_hi, self.dt, self._v_max)
+        q_dot = self.solver.solve(
+            kin.primary_task_jacobian(), v1, kin.hand_jacobian(), self._v2, lb=lb, ub=ub
+        )
+        # 4. integrate into joint targets
+        self._q_dot[:] = q_dot
+        self._q += q_dot * self.dt
+        np.clip(self._q, self._q_lo, self._q_hi, out=self._q)
+        # The foot-orientation rows hold each sole's orientation relative to the torso, and the
+        # soles are fixed in the world, so the torso keeps its initial world orientation R_wt.
+        self._update_kin()
+        self.ticks += 1
+        return TickOutput(self._q, self._q_dot, np.array(p_obj), com, self._com_vel, fist)
+
+    # -- state snapshots ------------------------------------------------------------------------
+    _STATEFUL = ("pid", "comp")
+
+    def get_state(self) -> dict:
+        """Copy of every number that evolves (controller, PID, compensator) for :meth:`set_state`.
+
+        Arrays are restored in place, so the read-only views the PID and the compensator hand
+        out stay attached to their buffers (``copy.deepcopy`` would detach them).
+        """
+        return {"self": _numbers(self), **{k: _numbers(getattr(self, k)) for k in self._STATEFUL}}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` snapshot and recompute the model kinematics."""
+        _load_numbers(self, state["self"])
+        for k in self._STATEFUL:
+            _load_numbers(getattr(self, k), state[k])
+        self._update_kin()
+
+    def dump_status(self) -> str:
+        """PID, compensation and solver status as text."""
+        return "\n".join(
+            [
+                self.pid.dump_status(),
+                str(self.comp.status()),
+                self.solver.dump_status() if hasattr(self.solver, "dump_status") else "",
+            ]
+        )

@@ -1,0 +1,277 @@
+"""The ball-punch episode (METHOD.md 4-5): world + balance controller + a CoM-velocity policy.
+
+:class:`PunchEnv` is the environment the learner trains in. Its interface is the small one that
+``learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state, reward, done,
+info)``), with the state in metres and seconds: ``(CoM x relative to the support-polygon centre
+[m], t [s])``. One step is one learning period (50 ms). :func:`run_episode` plays a whole episode
+with a :class:`~sim.policies.Policy` and returns the transitions and an :class:`Outcome`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from hoapcom.control.balance import BalanceConfig, BalanceController
+from hoapcom.control.zmp import measured_zmp, support_polygon_margin
+from sim.config import SimConfig
+from sim.errors import PolicyError
+from sim.policies import Policy
+from sim.world import World
+
+__all__ = ["Outcome", "PunchEnv", "Transition", "run_episode"]
+
+
+@dataclass
+class Transition:
+    """One 50 ms learning step."""
+
+    t: float  # s, time at the start of the step
+    com_x: float  # m, state: CoM x relative to the support-polygon centre (measured)
+    action: float | None  # m/s, target CoM x velocity (None: hold)
+    reward: float
+    done: bool
+
+
+@dataclass
+class Outcome:
+    """Summary of one episode (all SI units)."""
+
+    momentum: float = 0.0  # kg m/s, ball momentum at the end of the episode
+    ball_speed: float = 0.0  # m/s, at the end of the episode
+    ball_speed_max: float = 0.0  # m/s, maximum over the episode
+    hit: bool = False  # the fist or forearm touched the ball
+    hit_time: float = math.nan  # s, first contact with the ball
+    fell: bool = False
+    jumped: bool = False  # both feet off the ground
+    zmp_margin_min: float = math.inf  # m, min signed distance of the measured ZMP to the edge
+    foot_tilt_max_deg: float = 0.0  # deg, max sole tilt from flat
+    foot_slip_max_m: float = 0.0  # m, max horizontal sole displacement
+    com_x_max: float = -math.inf  # m, max CoM x relative to the start (measured)
+    com_x_min: float = math.inf
+    solver_fallbacks: int = 0
+    sim_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    episode_return: float = 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
+
+
+class PunchEnv:
+    """The punch task as an episodic environment, stepped every ``learning_dt``.
+
+    The world is built once; :meth:`reset` restores the settled standing state (nothing is
+    reloaded), so the same actions give the same episode bit for bit. The first ``policy_start``
+    seconds (the CoM held still) are identical in every episode, so they are simulated once and
+    the episode resumes from a snapshot taken there.
+    """
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        balance: BalanceConfig | None = None,
+        gui: bool = False,
+        monitor_every: int = 5,
+    ) -> None:
+        self.config = cfg = config or SimConfig()
+        self.balance_config = balance or BalanceConfig()
+        self.world = World(cfg, gui=gui)
+        self.robot = self.world.robot
+        self.controller = BalanceController(self.robot, cfg.control_dt, self.balance_config)
+        self.monitor_every = int(monitor_every)
+        self._start_snapshot: tuple | None = None
+        self.outcome = Outcome()
+        self.t = 0.0
+        self.done = True
+        self.episodes = 0
+
+    # ------------------------------------------------------------------------------------------
+    def _begin(self) -> None:
+        """Reset the world and controller to t = 0 and record the initial measurements."""
+        w, ctl = self.world, self.controller
+        w.reset()
+        s = w.sense()
+        kin = w.kin.update(s.q, s.base_position, s.base_quaternion)
+        lf = self.robot.feet[0]
+        ctl.reset(self.robot.standing, kin.position(lf), kin.rotation(lf))
+        self.com0 = kin.com.copy()
+        self.polygon = kin.support_polygon()
+        self.poly_centre_x = float(0.5 * (self.polygon[:, 0].min() + self.polygon[:, 0].max()))
+        self.feet0 = [kin.position(f)[:2].copy() for f in self.robot.feet]
+        self.t = 0.0
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start an episode; returns the state (CoM x [m] rel. to the polygon centre, t [s]).
+
+        The simulation is deterministic: ``seed`` is accepted for the interface and recorded.
+        """
+        del seed
+        if self._start_snapshot is None:
+            self._begin()
+            self.outcome = Outcome()
+            self._wall0 = time.perf_counter()
+            n_hold = int(round(self.config.policy_start / self.config.control_dt))
+            for _ in range(n_hold):
+                self._tick(None)
+                if self.done_reason is not None:
+                    raise RuntimeError(
+                        f"the robot {self.done_reason} while standing still: "
+                        "check the contact and servo parameters"
+                    )
+            self._start_snapshot = self._save()
+        self._restore(self._start_snapshot)
+        self.outcome = Outcome()
+        self.outcome.solver_fallbacks = 0
+        self._fallback0 = self.controller.solver.fallback_count
+        self._wall0 = time.perf_counter()
+        self.done = False
+        self.done_reason = None
+        self.episodes += 1
+        return self.state()
+
+    def _save(self) -> tuple:
+        w = self.world
+        sid = pb.saveState(physicsClientId=w.client)
+        ctl_state = self.controller.get_state()
+        return (sid, ctl_state, self.t, copy.deepcopy(self.outcome), self.world.t)
+
+    def _restore(self, snap: tuple) -> None:
+        sid, ctl_state, t, outcome, wt = snap
+        w = self.world
+        pb.restoreState(sid, physicsClientId=w.client)
+        self.controller.set_state(ctl_state)
+        w.set_targets(self.controller.q_target, np.zeros(self.robot.n))
+        self.t = t
+        w.t = wt
+        self.outcome = copy.deepcopy(outcome)
+
+    # ------------------------------------------------------------------------------------------
+    def state(self) -> np.ndarray:
+        """(2,) the policy's state: measured CoM x relative to the support-polygon centre [m], t."""
+        s = self.world.sense()
+        com = self.world.kin.update(s.q, s.base_position, s.base_quaternion).com
+        return np.array([com[0] - self.poly_centre_x, self.t])
+
+    def _tick(self, v_ref_x: float | None) -> None:
+        """One control tick: controller, servos, physics, monitoring."""
+        cfg = self.config
+        w, ctl, out = self.world, self.controller, self.outcome
+        t = self.t
+        step = ctl.tick(v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t))
+        w.set_targets(step.q_target, step.q_dot)
+        w.hold_or_release_ball(t)
+        w.step()
+        self.t = t + cfg.control_dt
+        self.done_reason = None
+        # contacts every tick: jump detection and the ZMP margin
+        cps = pb.getContactPoints(w.body, w.floor, physicsClientId=w.client)
+        links = {cp[3] for cp in cps}
+        left = w._sole_links[0] in links
+        right = w._sole_links[1] in links
+        if not left and not right:
+            out.jumped = True
+            self.done_reason = "jumped"
+        else:
+            pts = np.array([cp[6] for cp in cps])
+            fz = np.array([cp[9] for cp in cps])
+            zmp = measured_zmp(pts, fz, min_force=1e-3)
+            if zmp is not None:
+                out.zmp_margin_min = min(
+                    out.zmp_margin_min, support_polygon_margin(zmp, self.polygon)
+                )
+        ticks = ctl.ticks
+        if ticks % self.monitor_every == 0:
+            self._monitor()
+
+    def _monitor(self) -> None:
+        """Measured CoM (fall), sole tilt and slip, ball: every ``monitor_every`` ticks."""
+        cfg = self.config
+        w, out = self.world, self.outcome
+        s = w.sense()
+        kin = w.kin.update(s.q, s.base_position, s.base_quaternion)
+        com = kin.com
+        dx = float(com[0] - self.com0[0])
+        out.com_x_max = max(out.com_x_max, dx)
+        out.com_x_min = min(out.com_x_min, dx)
+        margin = support_polygon_margin(com[:2], self.polygon)
+        if margin < -cfg.fall_margin or com[2] < self.com0[2] - cfg.fall_height_drop:
+            out.fell = True
+            self.done_reason = "fell"
+        for k, f in enumerate(self.robot.feet):
+            R = kin.rotation(f)
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R[2, 2])))))
+            out.foot_tilt_max_deg = max(out.foot_tilt_max_deg, tilt)
+            slip = float(np.linalg.norm(kin.position(f)[:2] - self.feet0[k]))
+            out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
+        speed = float(np.linalg.norm(s.ball_velocity))
+        out.ball_speed_max = max(out.ball_speed_max, speed)
+        if s.ball_contact and not out.hit:
+            out.hit = True
+            out.hit_time = self.t
+
+    # ------------------------------------------------------------------------------------------
+    def step(self, action: float | None) -> tuple[np.ndarray, float, bool, dict]:
+        """Run one learning period with target CoM x velocity ``action`` [m/s] (None: hold)."""
+        if self.done:
+            raise RuntimeError("step() after the episode ended: call reset() first")
+        if action is not None:
+            action = float(action)
+            if not math.isfinite(action):
+                raise PolicyError(f"non-finite action {action!r} at t = {self.t:.3f} s")
+        cfg = self.config
+        for _ in range(cfg.ticks_per_action):
+            self._tick(action)
+            if self.done_reason is not None:
+                break
+        if self.done_reason is None and self.controller.ticks % self.monitor_every != 0:
+            self._monitor()
+        bv, _ = pb.getBaseVelocity(self.world.ball, physicsClientId=self.world.client)
+        speed = math.sqrt(bv[0] ** 2 + bv[1] ** 2 + bv[2] ** 2)
+        if self.done_reason is not None:
+            reward = cfg.jump_penalty
+            done = True
+        else:
+            reward = (self.t - cfg.reward_time_offset) * speed
+            done = self.t >= cfg.episode_length - 1e-9
+        out = self.outcome
+        out.episode_return += reward
+        if done:
+            self.done = True
+            out.ball_speed = speed
+            out.momentum = cfg.ball_mass * speed
+            out.sim_seconds = self.t
+            out.wall_seconds = time.perf_counter() - self._wall0
+            out.solver_fallbacks = self.controller.solver.fallback_count - self._fallback0
+        info = {"reason": self.done_reason, "outcome": out if done else None}
+        return self.state(), reward, done, info
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def run_episode(env: PunchEnv, policy: Policy) -> tuple[list[Transition], Outcome]:
+    """Play one episode with ``policy`` (called every 50 ms with CoM x [m] and t [s])."""
+    state = env.reset()
+    transitions: list[Transition] = []
+    done = False
+    while not done:
+        a = policy(float(state[0]), float(state[1]))
+        t = float(state[1])
+        nxt, r, done, _ = env.step(a)
+        transitions.append(Transition(t, float(state[0]), a, r, done))
+        state = nxt
+    return transitions, env.outcome
+
+
+@dataclass
+class _Unused:  # keeps dataclass field import used for type checkers
+    x: list = field(default_factory=list)

@@ -1,0 +1,349 @@
+"""The PyBullet world: floor, HOAP-2, floating soft ball, stepped at 0.2 ms.
+
+One :class:`World` owns one PyBullet client (``DIRECT`` by default, ``GUI`` on request). It is built
+once; :meth:`World.reset` restores a saved, settled standing state without reloading anything, so
+every episode starts from the same state bit for bit.
+
+Only the contacts that matter are computed (collision groups, filtered in the broadphase):
+soles-floor, and right fist/forearm-ball. A fall is detected from the CoM (``sim.episode``), not
+from contacts, so no other pair is needed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import pybullet as pb
+
+from hoapcom.kinematics import Kinematics
+from hoapcom.robot import Robot, load_hoap2
+from sim.config import SimConfig
+
+# collision groups (bit masks)
+_FLOOR, _SOLE, _STRIKER, _BALL, _NONE = 1, 2, 4, 8, 16
+_STRIKER_LINKS = ("r_forearm", "r_hand")
+
+
+@dataclass
+class Sensors:
+    """What the controller may read each control tick (world frame, SI units)."""
+
+    t: float
+    q: np.ndarray  # (n,) rad, joint angles in Robot.joint_names order
+    q_dot: np.ndarray  # (n,) rad/s
+    base_position: np.ndarray  # (3,) m, torso link frame origin
+    base_quaternion: np.ndarray  # (4,) x y z w, torso link frame
+    contact_points: np.ndarray  # (N, 3) m, sole-floor contact points on the floor
+    contact_forces: np.ndarray  # (N,) N, normal forces
+    left_contact: bool
+    right_contact: bool
+    ball_position: np.ndarray  # (3,) m
+    ball_velocity: np.ndarray  # (3,) m/s
+    ball_contact: bool  # fist or forearm touches the ball
+
+
+class World:
+    """PyBullet world: the robot on a spring-damper floor, a ball floating before its fist."""
+
+    def __init__(
+        self, config: SimConfig | None = None, robot: Robot | None = None, gui: bool = False
+    ) -> None:
+        self.config = cfg = config or SimConfig()
+        self.robot = robot or load_hoap2()
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        # "position": PyBullet's position servos; one stepSimulation per control tick, split into
+        # `substeps` physics steps inside Bullet. "pd_torque": our PD evaluated at every physics
+        # step from Python, so stepSimulation advances one physics step.
+        self._inner = 1 if cfg.servo == "position" else cfg.substeps
+        bullet_sub = cfg.substeps if cfg.servo == "position" else 1
+        pb.setTimeStep(cfg.physics_dt * bullet_sub, physicsClientId=c)
+        # collisionFilterMode 0: a pair collides only if each side's group is in the other's mask
+        # (PyBullet's default 1 is OR, which would let a mask of 0 still collide)
+        pb.setPhysicsEngineParameter(
+            numSubSteps=bullet_sub,
+            numSolverIterations=cfg.solver_iterations,
+            deterministicOverlappingPairs=1,
+            collisionFilterMode=0,
+            physicsClientId=c,
+        )
+        self._force_scale = float(bullet_sub)  # contact forces are reported / numSubSteps
+        # floor
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.floor = pb.createMultiBody(0, plane, physicsClientId=c)
+        pb.changeDynamics(
+            self.floor,
+            -1,
+            contactStiffness=cfg.floor_stiffness,
+            contactDamping=cfg.floor_damping,
+            lateralFriction=cfg.floor_friction,
+            physicsClientId=c,
+        )
+        pb.setCollisionFilterGroupMask(self.floor, -1, _FLOOR, _SOLE, physicsClientId=c)
+        # robot, standing on the floor
+        self.kin = Kinematics(self.robot)
+        q0 = self.robot.standing
+        self.kin.update(q0)
+        sole_z = self.kin.position(self.robot.feet[0])[2]
+        self.body = pb.loadURDF(
+            str(self.robot.urdf_path),
+            [0.0, 0.0, -sole_z],
+            [0, 0, 0, 1],
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=c,
+        )
+        self._index_joints()
+        for j, i in zip(self.joint_ids, self.joint_order, strict=True):
+            pb.resetJointState(self.body, j, q0[i], physicsClientId=c)
+        for link in range(-1, pb.getNumJoints(self.body, physicsClientId=c)):
+            name = self.link_names[link]
+            if name in self.robot.feet:
+                group, mask = _SOLE, _FLOOR
+                pb.changeDynamics(
+                    self.body, link, lateralFriction=cfg.floor_friction, physicsClientId=c
+                )
+            elif name in _STRIKER_LINKS:
+                group, mask = _STRIKER, _BALL
+            else:
+                group, mask = _NONE, 0
+            pb.setCollisionFilterGroupMask(self.body, link, group, mask, physicsClientId=c)
+        self._sole_links = (
+            self.link_index[self.robot.feet[0]],
+            self.link_index[self.robot.feet[1]],
+        )
+        self._striker_links = tuple(self.link_index[n] for n in _STRIKER_LINKS)
+        base = pb.getDynamicsInfo(self.body, -1, physicsClientId=c)
+        self._base_inertial_pos = np.array(base[3])
+        self._base_inertial_quat = np.array(base[4])
+        self._n_movable = len(self.joint_ids)
+        self._forces = [float(f) for f in self.robot.effort_max[self.joint_order]]
+        self._targets = np.zeros(self._n_movable)
+        self._target_vel = np.zeros(self._n_movable)
+        self._effort_pb = self.robot.effort_max[self.joint_order].copy()
+        self._kd_pb = self.pd_damping()[self.joint_order]
+        # ball, floating in front of the fist at its height
+        self.kin.update(q0, [0.0, 0.0, -sole_z])
+        fist = self.kin.position(self.robot.hand)
+        self.ball_home = fist + np.array([cfg.ball_gap + cfg.ball_radius, 0.0, 0.0])
+        sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=cfg.ball_radius, physicsClientId=c)
+        self.ball = pb.createMultiBody(
+            cfg.ball_mass, sphere, basePosition=self.ball_home, physicsClientId=c
+        )
+        pb.changeDynamics(
+            self.ball,
+            -1,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            contactStiffness=cfg.ball_stiffness,
+            contactDamping=cfg.ball_damping,
+            lateralFriction=0.5,
+            physicsClientId=c,
+        )
+        # The ball is intangible until the punch starts and the fist is behind it (``release``):
+        # whatever the body does before the stroke cannot touch it (docs/sim.md).
+        self._fist_link = self.link_index[self.robot.hand]
+        self.ball_released = False
+        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=c)
+        self._ball_lift = (
+            [0.0, 0.0, cfg.ball_mass * 9.81] if cfg.ball_gravity_compensation else None
+        )
+        # settle: hold the standing posture, the ball held in place, then snapshot
+        self.set_targets(q0)
+        self.t = 0.0
+        settle_ticks = int(round(cfg.settle_time / cfg.control_dt))
+        for _ in range(settle_ticks):
+            self.step()
+        self._snapshot = pb.saveState(physicsClientId=c)
+        self.t = 0.0
+
+    # -- set-up helpers -------------------------------------------------------------------------
+    def pd_damping(self) -> np.ndarray:
+        """Per-joint servo damping (n,) N m s/rad: ``2 zeta sqrt(kp I_i)``.
+
+        ``I_i`` is the diagonal of the joint-space mass matrix at the standing posture (the
+        inertia the joint alone drives). Explicit damping at the physics step is stable while
+        ``kd dt / I < 2``; with the defaults the worst joint has 0.45.
+        """
+        m = self.robot.model
+        q = np.concatenate([[0, 0, 0, 0, 0, 0, 1.0], self.robot.standing])
+        inertia = np.diag(pin.crba(m, m.createData(), q))[6:].copy()
+        self.joint_inertia = inertia
+        return 2.0 * self.config.pd_damping_ratio * np.sqrt(self.config.pd_kp * inertia)
+
+    def _index_joints(self) -> None:
+        c = self.client
+        nj = pb.getNumJoints(self.body, physicsClientId=c)
+        self.link_names: dict[int, str] = {
+            -1: pb.getBodyInfo(self.body, physicsClientId=c)[0].decode()
+        }
+        ids, order = [], []
+        for j in range(nj):
+            info = pb.getJointInfo(self.body, j, physicsClientId=c)
+            self.link_names[j] = info[12].decode()
+            if info[2] in (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC):
+                ids.append(j)
+                order.append(self.robot.joint_index(info[1].decode()))
+        self.link_index = {v: k for k, v in self.link_names.items()}
+        self.joint_ids = ids  # PyBullet joint indices of the movable joints
+        self.joint_order = np.array(order)  # their index in Robot joint vectors
+        # PyBullet order -> robot order: q_robot[joint_order] = q_pybullet
+        self._to_pb = np.argsort(self.joint_order)  # robot order -> PyBullet order (inverse)
+        if sorted(order) != list(range(self.robot.n)):
+            raise RuntimeError("PyBullet and Pinocchio disagree on the movable joints")
+        if self.robot.mass <= 0:  # pragma: no cover
+            raise RuntimeError("robot has no mass")
+
+    def _hold_ball(self) -> None:
+        if self._ball_lift is not None:
+            pos = pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
+            pb.applyExternalForce(
+                self.ball, -1, self._ball_lift, pos, pb.WORLD_FRAME, physicsClientId=self.client
+            )
+
+    # -- episode interface ----------------------------------------------------------------------
+    def hold_or_release_ball(self, t: float) -> bool:
+        """Release the ball (make it collide with fist and forearm) once ``t >= punch_start`` and
+        the fist tip is behind the ball's surface; returns whether it is released."""
+        if self.ball_released:
+            return True
+        if t < self.config.punch_start:
+            return False
+        c = self.client
+        fist_x = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)[4][0]
+        if fist_x < self.ball_home[0] - self.config.ball_radius:
+            pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, _STRIKER, physicsClientId=c)
+            self.ball_released = True
+        return self.ball_released
+
+    def reset(self) -> None:
+        """Restore the settled standing state (robot, ball, contacts); t = 0."""
+        pb.restoreState(self._snapshot, physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=self.client)
+        self.ball_released = False
+        self.set_targets(self.robot.standing)
+        self.t = 0.0
+
+    def set_targets(self, q_target: np.ndarray, q_dot_target: np.ndarray | None = None) -> None:
+        """Send joint targets (n,) rad (robot order) to the servos."""
+        cfg = self.config
+        c = self.client
+        tgt_pb = np.asarray(q_target)[self.joint_order]
+        if cfg.servo == "position":
+            kw = {}
+            if q_dot_target is not None:
+                kw["targetVelocities"] = np.asarray(q_dot_target)[self.joint_order]
+            pb.setJointMotorControlArray(
+                self.body,
+                self.joint_ids,
+                pb.POSITION_CONTROL,
+                targetPositions=tgt_pb,
+                forces=self._forces,
+                positionGains=[cfg.servo_position_gain] * self._n_movable,
+                velocityGains=[cfg.servo_velocity_gain] * self._n_movable,
+                physicsClientId=c,
+                **kw,
+            )
+        else:
+            self._targets[:] = tgt_pb
+            if q_dot_target is not None:
+                self._target_vel[:] = np.asarray(q_dot_target)[self.joint_order]
+            if not getattr(self, "_motors_off", False):
+                pb.setJointMotorControlArray(
+                    self.body,
+                    self.joint_ids,
+                    pb.VELOCITY_CONTROL,
+                    forces=[0.0] * self._n_movable,
+                    physicsClientId=c,
+                )
+                self._motors_off = True
+
+    def step(self) -> None:
+        """Advance one control tick (``substeps`` physics steps of ``physics_dt``)."""
+        c = self.client
+        if self._inner == 1:
+            self._hold_ball()
+            pb.stepSimulation(physicsClientId=c)
+        else:
+            cfg = self.config
+            body, ids, n = self.body, self.joint_ids, self._n_movable
+            kp, kd, eff = cfg.pd_kp, self._kd_pb, self._effort_pb
+            dt = cfg.physics_dt
+            for k in range(self._inner):
+                st = pb.getJointStates(body, ids, physicsClientId=c)
+                q = np.fromiter((s[0] for s in st), float, n)
+                v = np.fromiter((s[1] for s in st), float, n)
+                # targets move with the commanded velocity inside the tick
+                tau = kp * (self._targets + (k * dt) * self._target_vel - q)
+                tau += kd * (self._target_vel - v)
+                np.clip(tau, -eff, eff, out=tau)
+                pb.setJointMotorControlArray(
+                    body, ids, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c
+                )
+                self._hold_ball()
+                pb.stepSimulation(physicsClientId=c)
+        self.t += self.config.control_dt
+
+    def sense(self) -> Sensors:
+        """Read joint states, base pose, sole contacts and the ball (one PyBullet pass)."""
+        c, body = self.client, self.body
+        st = pb.getJointStates(body, self.joint_ids, physicsClientId=c)
+        n = self._n_movable
+        q = np.empty(n)
+        qd = np.empty(n)
+        q[self.joint_order] = np.fromiter((s[0] for s in st), float, n)
+        qd[self.joint_order] = np.fromiter((s[1] for s in st), float, n)
+        pos, quat = self.base_link_pose()
+        cps = pb.getContactPoints(body, self.floor, physicsClientId=c)
+        if cps:
+            pts = np.array([cp[6] for cp in cps])
+            fz = np.array([cp[9] for cp in cps]) * self._force_scale
+            links = [cp[3] for cp in cps]
+        else:
+            pts = np.zeros((0, 3))
+            fz = np.zeros(0)
+            links = []
+        bp, _ = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)
+        bv, _ = pb.getBaseVelocity(self.ball, physicsClientId=c)
+        # Bullet reports points within its contact margin too: touching means distance <= 0
+        ball_contact = any(
+            cp[8] <= 0.0 for cp in pb.getContactPoints(body, self.ball, physicsClientId=c)
+        )
+        return Sensors(
+            t=self.t,
+            q=q,
+            q_dot=qd,
+            base_position=pos,
+            base_quaternion=quat,
+            contact_points=pts,
+            contact_forces=fz,
+            left_contact=self._sole_links[0] in links,
+            right_contact=self._sole_links[1] in links,
+            ball_position=np.array(bp),
+            ball_velocity=np.array(bv),
+            ball_contact=ball_contact,
+        )
+
+    def base_link_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Torso link-frame pose (position (3,), quaternion xyzw (4,)); PyBullet reports the
+        inertial frame."""
+        c = self.client
+        p_in, q_in = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        inv_p, inv_q = pb.invertTransform(self._base_inertial_pos, self._base_inertial_quat)
+        p, q = pb.multiplyTransforms(p_in, q_in, inv_p, inv_q)
+        return np.array(p), np.array(q)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client."""
+        if self.client is not None and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = None  # type: ignore[assignment]
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
