@@ -139,19 +139,16 @@ class PunchEnv:
         return self.state()
 
     def _save(self) -> tuple:
-        w = self.world
-        sid = pb.saveState(physicsClientId=w.client)
-        ctl_state = self.controller.get_state()
-        return (sid, ctl_state, self.t, copy.deepcopy(self.outcome), self.world.t)
+        return (self.world.save(), self.controller.get_state(), self.t,
+                copy.deepcopy(self.outcome))
 
     def _restore(self, snap: tuple) -> None:
-        sid, ctl_state, t, outcome, wt = snap
+        world_snap, ctl_state, t, outcome = snap
         w = self.world
-        pb.restoreState(sid, physicsClientId=w.client)
+        w.restore(world_snap)
         self.controller.set_state(ctl_state)
         w.set_targets(self.controller.q_target, np.zeros(self.robot.n))
         self.t = t
-        w.t = wt
         self.outcome = copy.deepcopy(outcome)
 
     # ------------------------------------------------------------------------------------------

@@ -157,8 +157,8 @@ class World:
         settle_ticks = int(round(cfg.settle_time / cfg.control_dt))
         for _ in range(settle_ticks):
             self.step()
-        self._snapshot = pb.saveState(physicsClientId=c)
         self.t = 0.0
+        self._snapshot = pb.saveState(physicsClientId=c)
 
     # -- set-up helpers -------------------------------------------------------------------------
     def pd_damping(self) -> np.ndarray:
@@ -219,11 +219,22 @@ class World:
             self.ball_released = True
         return self.ball_released
 
+    def save(self) -> tuple[int, float, bool]:
+        """Snapshot of the physics state (PyBullet ``saveState``), the clock and the ball holder."""
+        return (pb.saveState(physicsClientId=self.client), self.t, self.ball_released)
+
+    def restore(self, snapshot: tuple[int, float, bool]) -> None:
+        """Return to a :meth:`save` snapshot, including the ball's collision state."""
+        sid, t, released = snapshot
+        pb.restoreState(sid, physicsClientId=self.client)
+        mask = _STRIKER if released else 0
+        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, mask, physicsClientId=self.client)
+        self.ball_released = released
+        self.t = t
+
     def reset(self) -> None:
         """Restore the settled standing state (robot, ball, contacts); t = 0."""
-        pb.restoreState(self._snapshot, physicsClientId=self.client)
-        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=self.client)
-        self.ball_released = False
+        self.restore((self._snapshot, 0.0, False))
         self.set_targets(self.robot.standing)
         self.t = 0.0
 
