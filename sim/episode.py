@@ -12,7 +12,8 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import pybullet as pb
@@ -81,6 +82,7 @@ class PunchEnv:
         balance: BalanceConfig | None = None,
         gui: bool = False,
         monitor_every: int = 5,
+        disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
         self.config = cfg = config or SimConfig()
         self.balance_config = balance or BalanceConfig()
@@ -88,6 +90,8 @@ class PunchEnv:
         self.robot = self.world.robot
         self.controller = BalanceController(self.robot, cfg.control_dt, self.balance_config)
         self.monitor_every = int(monitor_every)
+        # called before every control tick with (t, world): pushes, perturbations, tests
+        self.disturbance = disturbance
         self._start_snapshot: tuple | None = None
         self.outcome = Outcome()
         self.t = 0.0
@@ -106,6 +110,7 @@ class PunchEnv:
         self.com0 = kin.com.copy()
         self.polygon = kin.support_polygon()
         self.poly_centre_x = float(0.5 * (self.polygon[:, 0].min() + self.polygon[:, 0].max()))
+        self._zmp_last: np.ndarray | None = None
         self.feet0 = [kin.position(f)[:2].copy() for f in self.robot.feet]
         self.t = 0.0
 
@@ -140,10 +145,11 @@ class PunchEnv:
 
     def _save(self) -> tuple:
         return (self.world.save(), self.controller.get_state(), self.t,
-                copy.deepcopy(self.outcome))
+                copy.deepcopy(self.outcome), self._zmp_last)
 
     def _restore(self, snap: tuple) -> None:
-        world_snap, ctl_state, t, outcome = snap
+        world_snap, ctl_state, t, outcome, zmp = snap
+        self._zmp_last = None if zmp is None else zmp.copy()
         w = self.world
         w.restore(world_snap)
         self.controller.set_state(ctl_state)
@@ -163,8 +169,11 @@ class PunchEnv:
         cfg = self.config
         w, ctl, out = self.world, self.controller, self.outcome
         t = self.t
-        step = ctl.tick(v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t))
+        step = ctl.tick(v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t),
+                        self._zmp_last)
         w.set_targets(step.q_target, step.q_dot)
+        if self.disturbance is not None:
+            self.disturbance(t, w)
         w.hold_or_release_ball(t)
         w.step()
         self.t = t + cfg.control_dt
@@ -175,12 +184,14 @@ class PunchEnv:
         left = w._sole_links[0] in links
         right = w._sole_links[1] in links
         if not left and not right:
+            self._zmp_last = None
             out.jumped = True
             self.done_reason = "jumped"
         else:
             pts = np.array([cp[6] for cp in cps])
             fz = np.array([cp[9] for cp in cps])
             zmp = measured_zmp(pts, fz, min_force=1e-3)
+            self._zmp_last = zmp
             if zmp is not None:
                 out.zmp_margin_min = min(
                     out.zmp_margin_min, support_polygon_margin(zmp, self.polygon)
@@ -267,8 +278,3 @@ def run_episode(env: PunchEnv, policy: Policy) -> tuple[list[Transition], Outcom
         transitions.append(Transition(t, float(state[0]), a, r, done))
         state = nxt
     return transitions, env.outcome
-
-
-@dataclass
-class _Unused:  # keeps dataclass field import used for type checkers
-    x: list = field(default_factory=list)

@@ -1,0 +1,163 @@
+"""The punch task as a Gymnasium environment (optional extra: ``pip install "hoapcom[gym]"``).
+
+:class:`PunchGymEnv` wraps :class:`sim.episode.PunchEnv` for learners other than ours:
+
+- observation: ``Box((2,), float64)`` = (CoM x relative to the support-polygon centre [m],
+  t [s]), bounds ``[-0.5, 0.5] m`` x ``[0, episode_length + control_dt] s``. The episode ends
+  (fall) when the CoM is 3 cm outside the support polygon, so the CoM never gets near 0.5 m;
+  t starts at ``policy_start`` (0.5 s) and reaches ``episode_length`` (4.5 s), the extra tick
+  of headroom covering the float rounding of the simulated clock.
+- action: ``Box((1,), float64)``, the target CoM x velocity [m/s] in
+  ``[-action_bound, action_bound]`` (default 0.3 m/s). Actions outside are clipped to the box;
+  a non-finite action raises :class:`sim.errors.PolicyError`. The box is in physical units,
+  not normalised to [-1, 1]: wrap with ``gymnasium.wrappers.RescaleAction`` if a learner wants
+  that. Gymnasium cannot express PunchEnv's "hold" (``None``) action; 0 m/s is not hold.
+- one step = one learning period (50 ms), 80 steps per default episode.
+- reward: eq. 26 exactly as PunchEnv gives it, ``(t - 2.5) |v_ball|``, and ``-5`` (and the
+  end) when both feet leave the ground or the robot falls.
+- ``terminated`` on jump, fall *and* at the episode's end time: the horizon is part of the task
+  and t is in the observation, so the last state is a true terminal state (no value to bootstrap
+  past it). ``truncated`` is always False; the registered id has no ``TimeLimit`` wrapper.
+- ``info``: ``{"t": s, "reason": None | "jumped" | "fell" | "end"}`` every step, plus
+  ``"outcome"`` (:meth:`sim.episode.Outcome.to_dict`: momentum, fell, jumped, ZMP margin, ...)
+  on the last step.
+- ``reset(seed=, options=)``: the simulation is deterministic, so ``seed`` only seeds
+  ``self.np_random`` (Gymnasium's contract); no option is read, an unknown key raises.
+- ``render_mode``: None or ``"rgb_array"`` (:func:`sim.render.render_rgb`, headless).
+
+Register it with :func:`register` (``sim`` does on import when gymnasium is installed), then
+``gymnasium.make("hoapcom/Punch-v0", config=SimConfig(...))``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sim.config import SimConfig
+from sim.errors import PolicyError
+
+if TYPE_CHECKING:
+    from hoapcom.control.balance import BalanceConfig
+    from sim.render import Camera
+
+__all__ = ["ENV_ID", "PunchGymEnv", "register"]
+
+ENV_ID = "hoapcom/Punch-v0"
+COM_X_BOUND = 0.5  # m, observation bound on CoM x (a fall ends the episode well before)
+
+
+class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Gymnasium view of :class:`sim.episode.PunchEnv` (see the module docstring for the spaces).
+
+    ``config``/``balance`` configure the world and controller (defaults: the paper's values);
+    ``action_bound`` [m/s] is the half-width of the action box; ``render_width``,
+    ``render_height`` [px] and ``camera`` set the ``rgb_array`` frames.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # one frame per 50 ms step
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        balance: BalanceConfig | None = None,
+        render_mode: str | None = None,
+        action_bound: float = 0.3,
+        render_width: int = 320,
+        render_height: int = 320,
+        camera: Camera | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not supported: use None or 'rgb_array'"
+            )
+        if not (isinstance(action_bound, (int, float)) and 0 < action_bound <= 1.0):
+            raise ValueError(f"action_bound = {action_bound!r} m/s is out of range: must be in (0, 1]")
+        from sim.episode import PunchEnv  # PyBullet and the controller: only when built
+
+        self.config = cfg = config or SimConfig()
+        self.render_mode = render_mode
+        self.render_size = (int(render_width), int(render_height))
+        self.camera = camera
+        self._env: PunchEnv | None = PunchEnv(cfg, balance)
+        self.action_bound = float(action_bound)
+        self.action_space = spaces.Box(
+            -self.action_bound, self.action_bound, shape=(1,), dtype=np.float64
+        )
+        t_max = cfg.episode_length + cfg.control_dt
+        self.observation_space = spaces.Box(
+            low=np.array([-COM_X_BOUND, 0.0]),
+            high=np.array([COM_X_BOUND, t_max]),
+            dtype=np.float64,
+        )
+
+    @property
+    def punch_env(self) -> Any:
+        """The wrapped :class:`sim.episode.PunchEnv` (world, controller, outcome)."""
+        if self._env is None:
+            raise RuntimeError("the environment is closed")
+        return self._env
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode at t = policy_start (0.5 s); returns (observation, info)."""
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(
+                f"PunchGymEnv.reset reads no options, got {sorted(options)}; configure the task "
+                "with PunchGymEnv(config=SimConfig(...))"
+            )
+        obs = self.punch_env.reset(seed)
+        return obs.astype(np.float64, copy=True), {"t": float(obs[1]), "reason": None}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Run 50 ms at the target CoM x velocity ``action`` (1,) m/s."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.size != 1:
+            raise PolicyError(
+                f"action must hold one target CoM x velocity [m/s], got shape {a.shape}"
+            )
+        v = float(a.reshape(()))
+        if math.isfinite(v):
+            v = min(max(v, -self.action_bound), self.action_bound)
+        # a NaN or inf goes through: PunchEnv raises PolicyError naming the time
+        obs, reward, done, info = self.punch_env.step(v)
+        reason = info["reason"] if info["reason"] is not None else ("end" if done else None)
+        out: dict[str, Any] = {"t": float(obs[1]), "reason": reason}
+        if done:
+            out["outcome"] = self.punch_env.outcome.to_dict()
+        return obs.astype(np.float64, copy=True), float(reward), bool(done), False, out
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """(H, W, 3) uint8 frame of the current state for ``render_mode="rgb_array"``, else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from sim.render import render_rgb
+
+        w, h = self.render_size
+        return render_rgb(self.punch_env.world, w, h, self.camera)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client; calling it twice is fine."""
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
+def register() -> bool:
+    """Register :data:`ENV_ID` with Gymnasium if it is importable; returns whether it is registered.
+
+    Safe to call more than once. No ``TimeLimit``: the episode terminates at its end time.
+    """
+    try:
+        import gymnasium
+    except ImportError:  # pragma: no cover - this module imports gymnasium already
+        return False
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="sim.gym_env:PunchGymEnv")
+    return True
