@@ -13,7 +13,7 @@ from typing import Any
 from sim.errors import SimConfigError
 
 
-def _check(name: str, value: float, ok: bool, allowed: str) -> None:
+def _check(name: str, value: object, ok: bool, allowed: str) -> None:
     if not ok or (isinstance(value, float) and not math.isfinite(value)):
         raise SimConfigError(f"SimConfig.{name} = {value!r} is out of range: must be {allowed}")
 

@@ -96,6 +96,7 @@ class PunchEnv:
         self.outcome = Outcome()
         self.t = 0.0
         self.done = True
+        self.done_reason: str | None = None
         self.episodes = 0
 
     # ------------------------------------------------------------------------------------------

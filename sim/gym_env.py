@@ -76,7 +76,9 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"render_mode = {render_mode!r} is not supported: use None or 'rgb_array'"
             )
         if not (isinstance(action_bound, (int, float)) and 0 < action_bound <= 1.0):
-            raise ValueError(f"action_bound = {action_bound!r} m/s is out of range: must be in (0, 1]")
+            raise ValueError(
+                f"action_bound = {action_bound!r} m/s is out of range: must be in (0, 1]"
+            )
         from sim.episode import PunchEnv  # PyBullet and the controller: only when built
 
         self.config = cfg = config or SimConfig()

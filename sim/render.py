@@ -76,7 +76,7 @@ class Camera:
         return list(pb.computeViewMatrix(self.eye().tolist(), list(self.target), [0.0, 0.0, 1.0]))
 
     def projection_matrix(self, width: int, height: int) -> list[float]:
-        """PyBullet's 16-element column-major projection matrix for a ``width`` x ``height`` image."""
+        """PyBullet's 16-element column-major projection matrix for a width x height image."""
         return list(
             pb.computeProjectionMatrixFOV(self.fov_deg, width / height, self.near, self.far)
         )
@@ -212,36 +212,35 @@ def snapshot_strip(
     half_tick = 0.5 * env.config.control_dt
     nxt = 0  # index into ``order`` of the next frame to take
 
-    def take_due() -> None:
+    def take_due(t_now: float) -> None:
         nonlocal nxt
-        while nxt < len(order) and env.t >= times[order[nxt]] - half_tick:
+        while nxt < len(order) and t_now >= times[order[nxt]] - half_tick:
             i = order[nxt]
             frames[i] = render_rgb(env.world, width, height, camera)
-            shown[i] = env.t
+            shown[i] = t_now
             nxt += 1
 
     state = env.reset()
-    take_due()
-    # Frames between 50 ms steps: render after the control tick nearest each time. PunchEnv has
-    # no public per-tick hook, so the instance's ``_tick`` is wrapped for this episode only
-    # (without one, frames are taken at the 50 ms step boundaries).
-    orig_tick = getattr(env, "_tick", None)
-    if orig_tick is not None:
+    take_due(env.t)
+    # Frames between the 50 ms steps: PunchEnv calls its ``disturbance`` hook with (t, world)
+    # before every control tick, when the world shows time t; render there (chaining any
+    # disturbance already set), so each frame is within half a control tick of its time.
+    user_hook = env.disturbance
 
-        def tick_and_render(v_ref_x: float | None) -> None:
-            orig_tick(v_ref_x)
-            take_due()
+    def render_hook(t: float, world: World) -> None:
+        take_due(t)
+        if user_hook is not None:
+            user_hook(t, world)
 
-        env._tick = tick_and_render  # type: ignore[method-assign]
+    env.disturbance = render_hook
     try:
         done = False
         while not done:
             action = policy(float(state[0]), float(state[1]))
             state, _, done, _ = env.step(action)
-            take_due()
+            take_due(env.t)
     finally:
-        if orig_tick is not None:
-            del env._tick  # back to the class method
+        env.disturbance = user_hook
     for i in order[nxt:]:  # asked for after the episode ended
         frames[i] = render_rgb(env.world, width, height, camera)
         shown[i] = env.t

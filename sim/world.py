@@ -126,7 +126,7 @@ class World:
         self._effort_pb = self.robot.effort_max[self.joint_order].copy()
         self._kd_pb = self.pd_damping()[self.joint_order]
         # ball, floating in front of the fist at its height
-        self.kin.update(q0, [0.0, 0.0, -sole_z])
+        self.kin.update(q0, np.array([0.0, 0.0, -sole_z]))
         fist = self.kin.position(self.robot.hand)
         self.ball_home = fist + np.array([cfg.ball_gap + cfg.ball_radius, 0.0, 0.0])
         sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=cfg.ball_radius, physicsClientId=c)

@@ -88,7 +88,7 @@ PAPER_ARM_COST = 1.0  # entry of W2 on the right-arm joints
 
 # Per-backend settings merged under ``RedundancyConfig.qp_options``. OSQP is a first-order method:
 # at its default eps 1e-3 it missed the closed form by 0.16 rad/s; these reach 1e-6 on the
-# 21-joint problems (measured in tests/control/test_redundancy.py, bench/control.py).
+# 21-joint problems (measured in tests/control/test_redundancy.py, bench/bench_control.py).
 BACKEND_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "daqp": {},  # dual active set, direct: exact to ~1e-12 with its defaults
     "osqp": {  # polish with a tiny regularisation; the default delta=1e-6 polish can make the
@@ -174,7 +174,7 @@ class RedundancyConfig:
     #                                  worst-case joint rate 12 rad/s for the 0.283 m/s punch peak
     #                                  at any elbow angle, 81 % tracking at the guard pose
     solver: Literal["closed_form", "qp"] = "qp"  # METHOD 3.5: the QP replaces the pseudo-inverse
-    qp_backend: str = "daqp"  # fastest installed backend in bench/control.py (exact active set)
+    qp_backend: str = "daqp"  # fastest installed backend in bench/bench_control.py (exact active set)
     qp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] = ()  # extra backend settings,
     #                                  merged over BACKEND_DEFAULT_OPTIONS[qp_backend]
     on_failure: Literal["raise", "damped_least_squares"] = "raise"  # METHOD 3.5: typed error, or

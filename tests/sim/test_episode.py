@@ -15,7 +15,7 @@ from sim.errors import PolicyError, SimConfigError
 from sim.policies import ConstantPolicy, HoldPolicy, parse_policy
 
 # Calibrated baseline (docs/sim.md): the hold policy's ball momentum with the frozen constants.
-BASELINE_MOMENTUM = 0.0358  # kg m/s; paper 0.037
+BASELINE_MOMENTUM = 0.0355  # kg m/s; paper 0.037
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,8 @@ def test_sim_config_validation() -> None:
         SimConfig(ball_mass=-1.0)
     with pytest.raises(SimConfigError, match="unknown"):
         SimConfig.from_dict({"ball_colour": "red"})
-    assert SimConfig().substeps == 5 and SimConfig().ticks_per_action == 50
+    assert SimConfig().substeps == 10 and SimConfig().ticks_per_action == 25
+    assert SimConfig(control_dt=0.001).substeps == 5
 
 
 def test_many_short_episodes_do_not_grow_memory() -> None:

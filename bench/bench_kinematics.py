@@ -1,6 +1,6 @@
 """Time one control tick of kinematics: hoapcom.kinematics vs. the same raw Pinocchio calls.
 
-Usage: ``python bench/kinematics.py [--n 20000] [--out bench/results/kinematics.json]``.
+Usage: ``python bench/bench_kinematics.py [--n 20000] [--out bench/results/kinematics.json]``.
 A tick = forward kinematics + joint Jacobians, frame placements, CoM and CoM Jacobian, both sole
 Jacobians and the fist Jacobian (what the redundancy resolution needs), at the standing posture.
 """

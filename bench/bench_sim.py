@@ -1,6 +1,6 @@
 """Wall time of one punch episode vs. the bare physics of the same world, in one run.
 
-    OPENBLAS_NUM_THREADS=1 python bench/sim.py [--reps 5] [--out bench/results/sim.json]
+    OPENBLAS_NUM_THREADS=1 python bench/bench_sim.py [--reps 5] [--out bench/results/sim.json]
 
 Per repetition, over the same simulated time (one episode runs from the t = 0.5 s snapshot to
 ``episode_length``, i.e. 4.0 s and 4000 control ticks with the defaults):
@@ -14,8 +14,8 @@ Per repetition, over the same simulated time (one episode runs from the t = 0.5 
 - **bare physics, position**: a second world with ``servo="position"`` (PyBullet's
   ``POSITION_CONTROL`` motors, one ``stepSimulation`` of 5 Bullet substeps per tick);
 - **controller alone**: ``BalanceController.tick`` replayed from the episode's start state over
-  the same ticks with the same inputs (the controller reads no measurement, so this is exactly
-  the episode's controller work).
+  the same ticks with the inputs recorded in an episode (commanded velocity, fist reference,
+  measured ZMP): exactly the episode's controller work, without the world.
 
 Medians over ``--reps``; then one instrumented episode splits its wall time into physics
 (``World.step``), controller tick, monitoring (``PunchEnv._monitor``) and the rest (per-tick
@@ -25,7 +25,6 @@ contact query and ZMP, reward, Python loop). Real-time factor = simulated s / wa
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import time
 from collections.abc import Callable
@@ -33,15 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-# This script is named like the ``sim`` package: drop its folder from sys.path (Python puts it
-# first) so that ``import sim`` finds the package, and load the helpers in bench/common.py by path.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-_spec = importlib.util.spec_from_file_location("bench_common", _HERE / "common.py")
-assert _spec is not None and _spec.loader is not None
-_common = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_common)
-machine, table, write_json = _common.machine, _common.table, _common.write_json
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import machine, table, write_json  # noqa: E402
 
 from sim.config import SimConfig  # noqa: E402
 from sim.episode import PunchEnv, run_episode  # noqa: E402
@@ -59,16 +51,35 @@ def _bare(world: World, n_ticks: int) -> float:
     return time.perf_counter() - t0
 
 
-def _controller_alone(env: PunchEnv, start_state: dict, t0_sim: float, n_ticks: int) -> float:
-    """Wall seconds of the episode's controller ticks replayed alone (hold policy inputs)."""
-    cfg, ctl = env.config, env.controller
+def _record_controller_inputs(env: PunchEnv) -> tuple[dict, list[tuple], np.ndarray]:
+    """Play one hold episode; return the controller's start state, every tick's arguments and
+    the final joint targets."""
+    env.reset()
+    start = env.controller.get_state()
+    calls: list[tuple] = []
+    tick = env.controller.tick
+
+    def recording(v_ref_x, fist_x, fist_x_dot, p_meas=None):  # type: ignore[no-untyped-def]
+        calls.append((v_ref_x, fist_x, fist_x_dot, None if p_meas is None else p_meas.copy()))
+        return tick(v_ref_x, fist_x, fist_x_dot, p_meas)
+
+    env.controller.tick = recording  # type: ignore[method-assign]
+    try:
+        run_episode(env, HoldPolicy())
+    finally:
+        del env.controller.tick
+    return start, calls, env.controller.q_target
+
+
+def _controller_alone(env: PunchEnv, start_state: dict, calls: list[tuple]) -> float:
+    """Wall seconds of the episode's controller ticks replayed alone with the recorded inputs
+    (commanded velocity, fist reference, measured ZMP): the same work the episode did."""
+    ctl = env.controller
     ctl.set_state(start_state)
-    tick, ref, ref_v, dt = ctl.tick, cfg.fist_reference, cfg.fist_reference_velocity, cfg.control_dt
-    t = t0_sim
+    tick = ctl.tick
     w0 = time.perf_counter()
-    for _ in range(n_ticks):
-        tick(None, ref(t), ref_v(t))
-        t += dt
+    for args in calls:
+        tick(*args)
     return time.perf_counter() - w0
 
 
@@ -114,11 +125,11 @@ def run(reps: int, position_episode: bool) -> dict:
     w0 = time.perf_counter()
     env.reset()  # first reset: simulates the 0.5 s hold once and snapshots it
     first_reset_s = time.perf_counter() - w0
-    start_state = env.controller.get_state()
-    t_start = env.t
-    ticks0 = env.controller.ticks
-    _, out = run_episode(env, HoldPolicy())  # warm-up, and the tick count
-    n_ticks = env.controller.ticks - ticks0
+    start_state, calls, q_end = _record_controller_inputs(env)  # also the warm-up
+    _controller_alone(env, start_state, calls)
+    replay_exact = bool(np.array_equal(env.controller.q_target, q_end))
+    out = env.outcome
+    n_ticks = len(calls)
     sim_s = n_ticks * cfg.control_dt
     if out.fell or out.jumped:
         raise RuntimeError(f"the hold episode did not stand: {out.to_dict()}")
@@ -139,7 +150,7 @@ def run(reps: int, position_episode: bool) -> dict:
         _, o = run_episode(env, HoldPolicy())
         times["episode"].append(time.perf_counter() - w0)
         times["bare_pd_torque"].append(_bare(env.world, n_ticks))
-        times["controller_alone"].append(_controller_alone(env, start_state, t_start, n_ticks))
+        times["controller_alone"].append(_controller_alone(env, start_state, calls))
         times["bare_position"].append(_bare(world_pos, n_ticks))
         if env_pos is not None:
             w0 = time.perf_counter()
@@ -172,7 +183,7 @@ def run(reps: int, position_episode: bool) -> dict:
             }
         )
     return {
-        "benchmark": "punch episode vs. bare physics of the same world (bench/sim.py)",
+        "benchmark": "punch episode vs. bare physics of the same world (bench/bench_sim.py)",
         "machine": machine(),
         "config": {
             "physics_dt": cfg.physics_dt,
@@ -190,6 +201,7 @@ def run(reps: int, position_episode: bool) -> dict:
         "episode_momentum": out.momentum,
         "episode_position_momentum": out_pos.momentum if env_pos is not None else None,
         "episode_position_fell": (out_pos.fell or out_pos.jumped) if env_pos is not None else None,
+        "controller_replay_bit_identical": replay_exact,
         "rows": rows,
         "episode_over_bare": med["episode"] / bare,
         "real_time_factor_episode": sim_s / med["episode"],

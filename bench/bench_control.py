@@ -9,8 +9,8 @@ Random matrices with a fixed seed: the script does not need the robot model.
 Each timing is one full call of ``RedundancySolver.solve`` (input checks, build, solve, output
 checks), after a warm-up; median and p95 over ``--calls`` calls, in microseconds.
 
-    python bench/control.py [--out bench/results/control.json] [--calls 2000]
-    python bench/control.py --damping-sweep      # the table behind damping_secondary's default
+    python bench/bench_control.py [--out bench/results/control.json] [--calls 2000]
+    python bench/bench_control.py --damping-sweep      # the table behind damping_secondary's default
 """
 
 from __future__ import annotations

@@ -1,0 +1,106 @@
+"""The Gymnasium environment: API check, stepping, actions, registration, optional import."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from sim.config import SimConfig  # noqa: E402
+from sim.errors import PolicyError  # noqa: E402
+from sim.gym_env import ENV_ID, PunchGymEnv, register  # noqa: E402
+
+CFG = SimConfig(episode_length=3.6)
+
+
+@pytest.fixture(scope="module")
+def env() -> PunchGymEnv:
+    register()
+    e = gym.make(ENV_ID, config=CFG).unwrapped
+    yield e
+    e.close()
+
+
+def test_registered_once() -> None:
+    assert register() and register()
+    assert ENV_ID in gym.registry
+    assert gym.registry[ENV_ID].entry_point == "sim.gym_env:PunchGymEnv"
+
+
+def test_check_env_passes_without_warnings(env: PunchGymEnv) -> None:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)  # includes the rgb_array render mode through the spec
+    msgs = [str(w.message) for w in caught if "gymnasium" in w.filename]
+    assert msgs == []
+
+
+def test_reset_step_loop_finite(env: PunchGymEnv) -> None:
+    obs, info = env.reset(seed=3)
+    assert obs.dtype == np.float64 and obs.shape == (2,)
+    assert obs[1] == pytest.approx(CFG.policy_start) and info["reason"] is None
+    for k in range(1, 6):
+        obs, r, term, trunc, info = env.step(np.array([0.05]))
+        assert np.all(np.isfinite(obs)) and obs in env.observation_space
+        assert isinstance(r, float) and np.isfinite(r)
+        assert term is False and trunc is False and info["reason"] is None
+        assert obs[1] == pytest.approx(CFG.policy_start + k * CFG.learning_dt)
+
+
+def test_episode_terminates_at_the_end_with_outcome(env: PunchGymEnv) -> None:
+    env.reset()
+    n, term, trunc = 0, False, False
+    while not (term or trunc):
+        _, _, term, trunc, info = env.step(np.zeros(1))
+        n += 1
+    assert n == CFG.n_actions and term and not trunc
+    assert info["reason"] == "end" and info["t"] == pytest.approx(CFG.episode_length)
+    out = info["outcome"]
+    assert out["fell"] is False and out["jumped"] is False and out["momentum"] >= 0.0
+
+
+def test_actions_are_clipped_to_the_box(env: PunchGymEnv) -> None:
+    env.reset()
+    big = env.step(np.array([5.0]))[0]
+    env.reset()
+    edge = env.step(np.array([0.3]))[0]
+    env.reset()
+    still = env.step(np.array([0.0]))[0]
+    assert np.array_equal(big, edge)
+    assert not np.array_equal(edge, still)
+
+
+def test_bad_actions_raise_policy_error(env: PunchGymEnv) -> None:
+    env.reset()
+    with pytest.raises(PolicyError, match="non-finite action"):
+        env.step(np.array([np.nan]))
+    env.reset()
+    with pytest.raises(PolicyError, match="one target CoM x velocity"):
+        env.step(np.array([0.1, 0.2]))
+
+
+def test_bad_construction_and_options(env: PunchGymEnv) -> None:
+    with pytest.raises(ValueError, match="render_mode"):
+        PunchGymEnv(CFG, render_mode="human")
+    with pytest.raises(ValueError, match="action_bound"):
+        PunchGymEnv(CFG, action_bound=-1.0)
+    with pytest.raises(ValueError, match="reads no options"):
+        env.reset(options={"ball_gap": 0.01})
+
+
+def test_sim_imports_without_gymnasium() -> None:
+    code = (
+        "import sys; sys.modules['gymnasium'] = None\n"
+        "import sim, sim.episode, sim.render\n"
+        "try:\n    import sim.gym_env\nexcept ImportError:\n    print('ok')\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "ok"

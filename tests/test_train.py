@@ -1,0 +1,340 @@
+"""hoapcom.train: reproducible runs, bit-identical resume, the run folder, and every bad input.
+
+The real-sim runs use a shortened task (the punch at 1.0 s instead of 3.5 s, episodes of 1.6 s:
+22 learning steps, ~1.3 s of wall time each) so the suite stays short; the punch still hits the
+ball, so rewards, and hence the learner's updates, are non-zero. Full-length runs are marked slow.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hoapcom import train
+from hoapcom.config import RunConfig, load_run_config
+from hoapcom.evaluate import main as evaluate_main
+from hoapcom.evaluate import read_seed_checkpoint
+from learn import load_checkpoint
+from sim.episode import Outcome
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = [
+    "sim.punch_start=1.0",
+    "sim.episode_length=1.6",
+    "sim.reward_time_offset=0.5",
+    "run.snapshot_times=[]",
+    "run.checkpoint_every=2",
+]
+K = 4  # episodes of the short runs
+
+
+def _short_config(*extra: str) -> RunConfig:
+    return load_run_config(None, [*SHORT, f"run.episodes={K}", "run.seeds=[0]", *extra])
+
+
+def _cli_args(out: Path, *extra: str) -> list[str]:
+    args = ["--out", str(out), "--no-progress", "--workers", "1"]
+    for s in SHORT:
+        args += ["--set", s]
+    return args + list(extra)
+
+
+def _rows(path: Path, drop: tuple[str, ...] = ("wall_seconds",)) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def _learner_state(out: Path, seed: int = 0) -> dict[str, Any]:
+    return load_checkpoint(out / f"seed_{seed}" / "checkpoint.npz")["learner"]
+
+
+def _assert_same_learner(a: dict[str, Any], b: dict[str, Any]) -> None:
+    assert a["episode"] == b["episode"]
+    assert a["theta"].tobytes() == b["theta"].tobytes()  # bit for bit
+    assert a["w"].tobytes() == b["w"].tobytes()
+    assert a["rng"] == b["rng"]
+
+
+@pytest.fixture(scope="module")
+def run_a(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The reference: K episodes of seed 0 through the CLI, with evaluation and figures."""
+    out = tmp_path_factory.mktemp("train") / "A"
+    code = train.main(_cli_args(out, "--episodes", str(K), "--seeds", "0"))
+    assert code == 0
+    return out
+
+
+# ------------------------------------------------------------------------------ the run folder
+def test_cli_run_writes_config_metrics_checkpoint_summary_and_figures(run_a: Path) -> None:
+    cfg = RunConfig.from_dict(json.loads((run_a / "config.json").read_text()))
+    assert cfg == _short_config()
+    rows = _rows(run_a / "metrics.csv", drop=())
+    assert [int(r["episode"]) for r in rows] == list(range(K))
+    for col in ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds"):
+        assert col in rows[0]
+    assert all(r["fell"] == "0" and r["jumped"] == "0" for r in rows)
+    assert all(float(r["momentum"]) > 0.0 for r in rows)  # the ball is hit in every episode
+    assert len({r["return"] for r in rows}) == K  # exploration: every episode differs
+    assert (run_a / "seed_0" / "metrics.csv").read_text() == (run_a / "metrics.csv").read_text()
+
+    ck = read_seed_checkpoint(run_a / "seed_0" / "checkpoint.npz")
+    assert ck.episode == K and ck.seed == 0
+    theta = ck.learner_state["theta"]
+    assert np.isfinite(theta).all() and np.abs(theta).max() > 0.0  # it learned something
+
+    s = json.loads((run_a / "summary.json").read_text())
+    for key in (
+        "baseline_momentum",
+        "learned_momentum_mean",
+        "learned_momentum_std",
+        "ratio",
+        "episodes_to_converge",
+        "fall_share",
+        "jump_share",
+        "fall_or_jump_share",
+        "wall_seconds",
+    ):
+        assert key in s, key
+    base = json.loads((run_a / "baseline.json").read_text())["outcome"]
+    final = json.loads((run_a / "seed_0" / "final_eval.json").read_text())
+    assert s["baseline_momentum"] == base["momentum"] and 0.03 < base["momentum"] < 0.045
+    assert s["learned_momentum_mean"] == final["outcome"]["momentum"]
+    assert s["learned_momentum_std"] == 0.0  # one seed
+    assert s["ratio"] == pytest.approx(final["outcome"]["momentum"] / base["momentum"], rel=1e-12)
+    assert s["fall_or_jump_share"] == 0.0 and s["training_episodes_total"] == K
+    assert final["episode"] == K and len(final["trajectory"]["t"]) == 22
+    for png in ("learning_curve.png", "policy_map_seed0.png"):
+        data = (run_a / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_same_seed_twice_is_bit_identical(run_a: Path, tmp_path: Path) -> None:
+    out = tmp_path / "B"
+    train.run_training(_short_config(), out, progress=False, evaluate=False)
+    _assert_same_learner(_learner_state(out), _learner_state(run_a))
+    assert _rows(out / "metrics.csv") == _rows(run_a / "metrics.csv")
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(run_a: Path, tmp_path: Path) -> None:
+    out = tmp_path / "C"
+
+    def stop_after_third(seed: int, episode: int) -> None:
+        if episode == 2:  # after the checkpoint at 2 episodes and one more episode
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train.run_training(_short_config(), out, progress=False, on_episode=stop_after_third)
+    assert read_seed_checkpoint(out / "seed_0" / "checkpoint.npz").episode == 2
+    assert len(_rows(out / "seed_0" / "metrics.csv")) == 3  # the third is not checkpointed
+    assert not (out / "summary.json").exists()
+
+    summary = train.run_training(_short_config(), out, resume=True, progress=False, figures=False)
+    _assert_same_learner(_learner_state(out), _learner_state(run_a))
+    assert _rows(out / "metrics.csv") == _rows(run_a / "metrics.csv")
+    ref = json.loads((run_a / "summary.json").read_text())
+    assert summary["learned_momentum_mean"] == ref["learned_momentum_mean"]
+    assert summary["baseline_momentum"] == ref["baseline_momentum"]
+    assert summary["sittings"] == 2
+
+
+def test_two_workers_match_the_in_process_run(run_a: Path, tmp_path: Path) -> None:
+    out = tmp_path / "W"
+    cfg = _short_config("run.seeds=[0, 1]", "run.episodes=2")
+    train.run_training(cfg, out, workers=2, progress=False, evaluate=False)
+    rows = _rows(out / "metrics.csv")
+    assert [(r["seed"], r["episode"]) for r in rows] == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
+    assert rows[:2] == _rows(run_a / "metrics.csv")[:2]  # seed 0 in a spawned process
+    assert rows[2]["return"] != rows[0]["return"]  # seed 1 explores differently
+
+
+def test_evaluate_a_checkpoint_reproduces_the_final_evaluation(run_a: Path, tmp_path: Path) -> None:
+    code = evaluate_main(
+        ["--policy", str(run_a / "seed_0" / "checkpoint.npz"), "--out", str(tmp_path / "ev")]
+    )
+    assert code == 0
+    s = json.loads((tmp_path / "ev" / "summary.json").read_text())
+    final = json.loads((run_a / "seed_0" / "final_eval.json").read_text())
+    assert s["momentum"] == final["outcome"]["momentum"]
+    assert s["trajectory"]["action"] == final["trajectory"]["action"]
+    assert (tmp_path / "ev" / "policy_map.png").is_file()
+
+
+# ------------------------------------------------------------------------------ bad input
+def _main_err(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = train.main(args)
+    err = capsys.readouterr().err
+    return code, err
+
+
+def test_unknown_config_field_is_a_clear_error(tmp_path: Path, capsys: Any) -> None:
+    code, err = _main_err(_cli_args(tmp_path / "x", "--set", "learner.etaa=0.1"), capsys)
+    assert code == 2
+    assert "unknown field 'etaa' in [learner]" in err and "alpha_v, eta" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()  # nothing written
+
+
+def test_out_of_range_value_is_a_clear_error(tmp_path: Path, capsys: Any) -> None:
+    code, err = _main_err(_cli_args(tmp_path / "x", "--set", "learner.beta=1.5"), capsys)
+    assert code == 2 and "LearnerConfig.beta = 1.5" in err and "0 <= beta < 1" in err
+    code, err = _main_err(_cli_args(tmp_path / "x", "--episodes", "0"), capsys)
+    assert code == 2 and "episodes = 0" in err
+    code, err = _main_err(_cli_args(tmp_path / "x", "--workers", "0"), capsys)
+    assert code == 2 and "--workers 0" in err
+    assert "Traceback" not in err
+
+
+def test_missing_run_or_checkpoint_is_a_clear_error(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    code, err = _main_err(["--resume", str(tmp_path / "empty"), "--no-progress"], capsys)
+    assert code == 3 and "nothing to resume" in err
+    assert not (tmp_path / "empty").exists()
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    (run / "seed_0" / "checkpoint.npz").unlink()
+    code, err = _main_err(["--resume", str(run), "--no-progress"], capsys)
+    assert code == 3 and "checkpoint.npz is missing" in err and "shows 4 episodes" in err
+    code, err = _main_err(_cli_args(run_a), capsys)  # a fresh run into an existing run folder
+    assert code == 3 and "already holds a run" in err and "--resume" in err
+
+
+def test_corrupt_checkpoint_is_a_clear_error(run_a: Path, tmp_path: Path, capsys: Any) -> None:
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    ck = run / "seed_0" / "checkpoint.npz"
+    ck.write_bytes(ck.read_bytes()[:300])  # truncated, as by a crash of a non-atomic writer
+    code, err = _main_err(["--resume", str(run), "--no-progress"], capsys)
+    assert code == 3 and "corrupt" in err and "checkpoint.npz" in err
+    assert "Traceback" not in err
+
+
+def test_resume_with_another_learning_config_is_refused(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    code, err = _main_err(["--resume", str(run), "--set", "learner.eta=0.1"], capsys)
+    assert code == 2 and "learner.eta" in err and "new run" in err
+
+
+class ToyEnv:
+    """A tiny deterministic stand-in for PunchEnv: the CoM x integrates the action.
+
+    The reward is NaN at step 5 of episode ``nan_episode`` (0-based).
+    """
+
+    def __init__(self, nan_episode: int | None = None) -> None:
+        self.nan_episode = nan_episode
+        self.episodes = -1
+        self.outcome = Outcome()
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        self.episodes += 1
+        self.x, self.t, self.k = 0.0, 0.5, 0
+        self.outcome = Outcome()
+        return np.array([self.x, self.t])
+
+    def step(self, action: float | None) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
+        self.x += 0.05 * (0.0 if action is None else action)
+        self.t += 0.05
+        self.k += 1
+        r = 1.0 + 100.0 * self.x
+        if self.episodes == self.nan_episode and self.k == 5:
+            r = math.nan
+        done = self.k >= 10
+        if done:
+            self.outcome.momentum = 0.1 * self.x
+            self.outcome.sim_seconds = self.t
+        return np.array([self.x, self.t]), r, done, {}
+
+    def close(self) -> None:
+        pass
+
+
+def test_nan_in_the_learner_is_a_divergence_and_keeps_the_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "N"
+    cfg = _short_config("run.episodes=6")
+    with pytest.raises(train.RunFailed) as ei:
+        train.run_training(
+            cfg, out, progress=False, evaluate=False, env_factory=lambda c: ToyEnv(nan_episode=3)
+        )
+    (f,) = ei.value.failures
+    assert f.seed == 0 and f.kind == "divergence" and f.error_type == "DivergenceError"
+    assert "non-finite reward (episode 3, step 4)" in f.message
+    assert "checkpoint.npz" in f.message and "intact" in f.message
+    assert ei.value.exit_code == 4
+    ck = out / "seed_0" / "checkpoint.npz"
+    before = hashlib.sha256(ck.read_bytes()).hexdigest()
+    good = read_seed_checkpoint(ck)
+    assert good.episode == 2 and np.isfinite(good.learner_state["theta"]).all()
+    assert np.abs(good.learner_state["theta"]).max() > 0.0
+    assert len(_rows(out / "seed_0" / "metrics.csv")) == 3  # episode 3 never finished
+    # A clean toy run passes the same checkpoint state: the NaN run wrote nothing after it.
+    ref = tmp_path / "ref"
+    train.run_training(
+        cfg.replace(episodes=2), ref, progress=False, evaluate=False, env_factory=lambda c: ToyEnv()
+    )
+    _assert_same_learner(_learner_state(ref), good.learner_state)
+    assert hashlib.sha256(ck.read_bytes()).hexdigest() == before
+
+
+# ------------------------------------------------------------------------------ slow
+def _spawn_train(args: list[str]) -> subprocess.Popen[str]:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "hoapcom.train", *args],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_killed_cli_run_resumes_to_the_uninterrupted_result(
+    run_a: Path, tmp_path: Path, sig: signal.Signals
+) -> None:
+    out = tmp_path / "K"
+    args = _cli_args(out, "--episodes", str(K), "--seeds", "0", "--no-figures")
+    proc = _spawn_train(args)
+    ck = out / "seed_0" / "checkpoint.npz"
+    deadline = time.monotonic() + 120
+    while not ck.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    assert ck.exists()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before the signal arrived")
+    assert proc.returncode == 130, err
+    assert "--resume" in err and "Traceback" not in err
+    assert train.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
+    _assert_same_learner(_learner_state(out), _learner_state(run_a))
+    assert _rows(out / "metrics.csv") == _rows(run_a / "metrics.csv")
+
+
+@pytest.mark.slow
+def test_ten_full_length_episodes_are_bit_identical_across_two_runs(tmp_path: Path) -> None:
+    cfg = load_run_config(None, ["run.episodes=10", "run.seeds=[0]", "run.checkpoint_every=5"])
+    for name in ("a", "b"):
+        train.run_training(cfg, tmp_path / name, progress=False, evaluate=False)
+    _assert_same_learner(_learner_state(tmp_path / "a"), _learner_state(tmp_path / "b"))
+    rows = _rows(tmp_path / "a" / "metrics.csv")
+    assert len(rows) == 10 and rows == _rows(tmp_path / "b" / "metrics.csv")
+    assert any(float(r["return"]) != 0.0 for r in rows)
