@@ -45,11 +45,24 @@ def main() -> None:
         r = time_calls(tick, a.n, warmup=300)
         r["solver"] = solver if solver == "closed_form" else f"qp:{red.qp_backend}"
         rows.append(r)
-    payload = {"benchmark": "balance controller tick", "control_dt": sim.control_dt,
-               "machine": machine(), "results": rows}
+    payload = {
+        "benchmark": "balance controller tick",
+        "control_dt": sim.control_dt,
+        "machine": machine(),
+        "results": rows,
+    }
     write_json(a.out, payload)
-    print(table(rows, [("solver", "solver", ""), ("median [us]", "median_us", ".1f"),
-                       ("p95 [us]", "p95_us", ".1f"), ("ticks", "n", "d")]))
+    print(
+        table(
+            rows,
+            [
+                ("solver", "solver", ""),
+                ("median [us]", "median_us", ".1f"),
+                ("p95 [us]", "p95_us", ".1f"),
+                ("ticks", "n", "d"),
+            ],
+        )
+    )
     print(f"-> {a.out}")
 
 

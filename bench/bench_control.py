@@ -10,7 +10,7 @@ Each timing is one full call of ``RedundancySolver.solve`` (input checks, build,
 checks), after a warm-up; median and p95 over ``--calls`` calls, in microseconds.
 
     python bench/bench_control.py [--out bench/results/control.json] [--calls 2000]
-    python bench/bench_control.py --damping-sweep      # the table behind damping_secondary's default
+    python bench/bench_control.py --damping-sweep  # the table behind damping_secondary
 """
 
 from __future__ import annotations

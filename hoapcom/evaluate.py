@@ -24,6 +24,7 @@ training checkpoints.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -207,6 +208,7 @@ def write_json_atomic(path: Path, obj: Any) -> None:
         with os.fdopen(fd, "w") as f:
             json.dump(obj, f, indent=2, allow_nan=False)
             f.write("\n")
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -323,6 +325,13 @@ def evaluate(
         learner = ckpt.learner()
         policy = LearnedPolicy(learner, make_scaler(config))
     snapshot_fn = _snapshot_strip() if snapshots else None
+    times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
+    if snapshots and not times:
+        raise EvaluateError(
+            f"--snapshots: none of run.snapshot_times {list(config.snapshot_times)} is within "
+            f"the episode (0-{config.sim.episode_length} s): set them with --set "
+            "run.snapshot_times=[...]"
+        )
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     env = build_env(config, gui=gui)
@@ -330,12 +339,6 @@ def evaluate(
         outcome, trajectory = rollout(env, policy)
         strip = None
         if snapshot_fn is not None:
-            times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
-            if not times:
-                raise EvaluateError(
-                    f"--snapshots: no run.snapshot_times {list(config.snapshot_times)} within "
-                    f"the episode (0-{config.sim.episode_length} s)"
-                )
             strip = snapshot_fn(env, policy, times, out / "snapshots.png")
     finally:
         env.close()
@@ -388,7 +391,7 @@ def _finite(obj: Any) -> Any:
 def _snapshot_strip() -> Any:
     """sim.render.snapshot_strip, imported lazily; EvaluateError if it is not available."""
     try:
-        from sim import render
+        render = importlib.import_module("sim.render")
     except ImportError as exc:
         raise EvaluateError(
             f"--snapshots needs sim.render.snapshot_strip, which cannot be imported ({exc}); "

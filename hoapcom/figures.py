@@ -85,7 +85,9 @@ def episodes_to_converge(
     m = moving_average(a, window)
     w = min(window, a.size)
     start, final = m[w - 1], m[-1]
-    if not (math.isfinite(start) and math.isfinite(final)) or final <= start:
+    if not (math.isfinite(start) and math.isfinite(final)):
+        return None
+    if final - start <= 1e-9 * (abs(start) + abs(final)):  # no rise (beyond rounding)
         return None
     target = start + fraction * (final - start)
     hits = np.nonzero(m[w - 1 :] >= target)[0]
@@ -254,7 +256,7 @@ def plot_policy_map(
     lim = max(float(np.abs(mu).max()), 1e-6)
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     im = ax.pcolormesh(T, X * 1000.0, mu, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="auto")
-    fig.colorbar(im, ax=ax, label="mean target CoM x velocity mu [m/s]")
+    fig.colorbar(im, ax=ax, pad=0.13, label="mean target CoM x velocity mu [m/s]")
     if trajectory is not None and trajectory.get("t"):
         ax.plot(
             trajectory["t"],

@@ -11,7 +11,7 @@ to the learner (:class:`learn.ActorCritic`, states in box units) through
     OUT/summary.json         baseline vs. learned momentum, ratio, convergence, falls, wall time
     OUT/baseline.json        the hold episode's outcome
     OUT/learning_curve.png   paper Fig. 4;  OUT/policy_map_seedN.png  paper Fig. 5
-    OUT/snapshots.png        paper Fig. 6 (the best seed's learned punch; needs sim.render)
+    OUT/snapshots.png        paper Fig. 6 (the median seed's learned punch; needs sim.render)
     OUT/sittings.jsonl       one line per sitting (start, elapsed, workers, interrupted?)
     OUT/seed_N/metrics.csv   live per-episode log of seed N (appended and flushed per episode)
     OUT/seed_N/checkpoint.npz   atomic checkpoint every run.checkpoint_every episodes
@@ -723,8 +723,6 @@ def _prepare_folder(
                 f"{out} already holds a run: continue it with --resume {out}, or choose "
                 "another --out"
             )
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(cfg_path, config.to_dict())
     return config
 
 
@@ -963,6 +961,7 @@ def run_training(
     with _flock(out / ".lock", f"run folder {out}"):
         config = _prepare_folder(out, config, resume, resume_overrides)
         status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
+        write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
         jobs: list[Job] = []
 
         def job(kind: str, seed: int | None) -> Job:
@@ -1104,7 +1103,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         out = args.out or str(Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     old_handler = None
-    if threading_main():
+    if _in_main_thread():
         old_handler = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.resume is not False:
@@ -1156,7 +1155,7 @@ def main(argv: list[str] | None = None) -> int:
     return EXIT_OK
 
 
-def threading_main() -> bool:
+def _in_main_thread() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()

@@ -127,6 +127,7 @@ def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> Pa
             np.savez(f, **members)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a checkpoint is an ordinary output file
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -145,8 +145,13 @@ class PunchEnv:
         return self.state()
 
     def _save(self) -> tuple:
-        return (self.world.save(), self.controller.get_state(), self.t,
-                copy.deepcopy(self.outcome), self._zmp_last)
+        return (
+            self.world.save(),
+            self.controller.get_state(),
+            self.t,
+            copy.deepcopy(self.outcome),
+            self._zmp_last,
+        )
 
     def _restore(self, snap: tuple) -> None:
         world_snap, ctl_state, t, outcome, zmp = snap
@@ -170,8 +175,9 @@ class PunchEnv:
         cfg = self.config
         w, ctl, out = self.world, self.controller, self.outcome
         t = self.t
-        step = ctl.tick(v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t),
-                        self._zmp_last)
+        step = ctl.tick(
+            v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t), self._zmp_last
+        )
         w.set_targets(step.q_target, step.q_dot)
         if self.disturbance is not None:
             self.disturbance(t, w)
@@ -197,6 +203,11 @@ class PunchEnv:
                 out.zmp_margin_min = min(
                     out.zmp_margin_min, support_polygon_margin(zmp, self.polygon)
                 )
+        if w.ball_released and not out.hit:
+            cps_b = pb.getContactPoints(w.body, w.ball, physicsClientId=w.client)
+            if any(cp[8] <= 0.0 for cp in cps_b):
+                out.hit = True
+                out.hit_time = self.t
         ticks = ctl.ticks
         if ticks % self.monitor_every == 0:
             self._monitor()
@@ -223,9 +234,6 @@ class PunchEnv:
             out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
         speed = float(np.linalg.norm(s.ball_velocity))
         out.ball_speed_max = max(out.ball_speed_max, speed)
-        if s.ball_contact and not out.hit:
-            out.hit = True
-            out.hit_time = self.t
 
     # ------------------------------------------------------------------------------------------
     def step(self, action: float | None) -> tuple[np.ndarray, float, bool, dict]:

@@ -1,5 +1,7 @@
 """CoM-velocity policies: every 50 ms, state (CoM x [m], t [s]) in, target CoM x velocity [m/s] out.
 
+CoM x is the measured CoM relative to the support-polygon centre (what ``PunchEnv`` observes).
+
 ``None`` as an action means "hold": the controller's outer loop brings the CoM back to its
 initial point (the paper's baseline). Built in: :class:`HoldPolicy`, :class:`ConstantPolicy`;
 :func:`parse_policy` turns ``"hold"`` / ``"constant:0.05"`` into one.
@@ -18,7 +20,7 @@ class Policy(Protocol):
     """A CoM-velocity policy."""
 
     def __call__(self, com_x: float, t: float) -> float | None:
-        """Target CoM x velocity [m/s] at CoM x [m, world] and time t [s]; None = hold."""
+        """Target CoM x velocity [m/s] at CoM x [m, from the polygon centre], t [s]; None: hold."""
         ...
 
 

@@ -155,7 +155,12 @@ def test_two_workers_match_the_in_process_run(run_a: Path, tmp_path: Path) -> No
     cfg = _short_config("run.seeds=[0, 1]", "run.episodes=2")
     train.run_training(cfg, out, workers=2, progress=False, evaluate=False)
     rows = _rows(out / "metrics.csv")
-    assert [(r["seed"], r["episode"]) for r in rows] == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
+    assert [(r["seed"], r["episode"]) for r in rows] == [
+        ("0", "0"),
+        ("0", "1"),
+        ("1", "0"),
+        ("1", "1"),
+    ]
     assert rows[:2] == _rows(run_a / "metrics.csv")[:2]  # seed 0 in a spawned process
     assert rows[2]["return"] != rows[0]["return"]  # seed 1 explores differently
 
@@ -229,6 +234,45 @@ def test_resume_with_another_learning_config_is_refused(
     shutil.copytree(run_a, run)
     code, err = _main_err(["--resume", str(run), "--set", "learner.eta=0.1"], capsys)
     assert code == 2 and "learner.eta" in err and "new run" in err
+
+
+def test_resume_to_fewer_episodes_than_trained_is_refused(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    before = (run / "config.json").read_text()
+    code, err = _main_err(["--resume", str(run), "--episodes", "2"], capsys)
+    assert code == 3 and "already trained 4 episodes" in err and "--episodes 4" in err
+    assert (run / "config.json").read_text() == before  # a refused resume changes nothing
+
+
+def test_figures_rebuild_from_the_run_folder(run_a: Path, tmp_path: Path) -> None:
+    from hoapcom import figures
+
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    for png in run.glob("*.png"):
+        png.unlink()
+    assert figures.main([str(run)]) == 0
+    assert {p.name for p in run.glob("*.png")} == {"learning_curve.png", "policy_map_seed0.png"}
+    assert figures.main([str(tmp_path / "nothing")]) == 2
+
+
+def test_moving_average_and_episodes_to_converge() -> None:
+    from hoapcom.figures import episodes_to_converge, moving_average
+
+    np.testing.assert_allclose(moving_average([1, 2, 3, 4, 5], 2), [1, 1.5, 2.5, 3.5, 4.5])
+    np.testing.assert_allclose(moving_average([1, np.nan, 3], 3), [1, 1, 2])
+    # a step from 0.037 to 0.085 at episode 100 (0-based), window 10: the moving average
+    # covers 95 % of the rise once 10 * 0.95 = 9.5 -> 10 episodes of the new level are in
+    curve = np.r_[np.full(100, 0.037), np.full(200, 0.085)]
+    assert episodes_to_converge(curve, window=10, fraction=0.95) == 110
+    ramp = np.linspace(0.0, 1.0, 1001)  # a linear rise: 95 % of the way near the end
+    e = episodes_to_converge(ramp, window=1, fraction=0.95)
+    assert e is not None and abs(e - 951) <= 1
+    assert episodes_to_converge(np.full(60, 0.04), window=50) is None  # nothing learned
+    assert episodes_to_converge([], window=50) is None
 
 
 class ToyEnv:

@@ -174,7 +174,9 @@ class RedundancyConfig:
     #                                  worst-case joint rate 12 rad/s for the 0.283 m/s punch peak
     #                                  at any elbow angle, 81 % tracking at the guard pose
     solver: Literal["closed_form", "qp"] = "qp"  # METHOD 3.5: the QP replaces the pseudo-inverse
-    qp_backend: str = "daqp"  # fastest installed backend in bench/bench_control.py (exact active set)
+    qp_backend: str = (
+        "daqp"  # fastest installed backend in bench/bench_control.py (exact active set)
+    )
     qp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] = ()  # extra backend settings,
     #                                  merged over BACKEND_DEFAULT_OPTIONS[qp_backend]
     on_failure: Literal["raise", "damped_least_squares"] = "raise"  # METHOD 3.5: typed error, or

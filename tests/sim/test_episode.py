@@ -85,8 +85,14 @@ def test_fresh_env_matches_reused_env(env: PunchEnv, baseline) -> None:
 def test_jump_gives_penalty_and_ends(env: PunchEnv) -> None:
     def lift(t: float, world) -> None:
         if t > 1.0:  # a strong upward pull on the torso: both feet leave the floor
-            pb.applyExternalForce(world.body, -1, [0, 0, 400.0], [0, 0, 0], pb.LINK_FRAME,
-                                  physicsClientId=world.client)
+            pb.applyExternalForce(
+                world.body,
+                -1,
+                [0, 0, 400.0],
+                [0, 0, 0],
+                pb.LINK_FRAME,
+                physicsClientId=world.client,
+            )
 
     env.disturbance = lift
     try:
@@ -101,8 +107,9 @@ def test_jump_gives_penalty_and_ends(env: PunchEnv) -> None:
 def test_fall_ends_episode(env: PunchEnv) -> None:
     def push(t: float, world) -> None:  # acts on the first physics step of each tick
         if 1.0 < t < 1.3:
-            pb.applyExternalForce(world.body, -1, [80.0, 0, 0], [0, 0, 0], pb.LINK_FRAME,
-                                  physicsClientId=world.client)
+            pb.applyExternalForce(
+                world.body, -1, [80.0, 0, 0], [0, 0, 0], pb.LINK_FRAME, physicsClientId=world.client
+            )
 
     env.disturbance = push
     try:
