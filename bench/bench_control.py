@@ -20,14 +20,16 @@ import json
 import os
 import platform
 import sys
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 import qpsolvers
 
-from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import time_calls  # noqa: E402
+
+from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds  # noqa: E402
 
 N, M, K = 21, 12, 3
 RIGHT_ARM = np.zeros(N, dtype=bool)
@@ -48,16 +50,9 @@ def representative_problem(seed: int = 2007) -> dict[str, np.ndarray]:
 
 
 def _time(fn, calls: int, warmup: int) -> tuple[float, float]:
-    for _ in range(warmup):
-        fn()
-    ts = np.empty(calls)
-    clock = time.perf_counter_ns
-    for i in range(calls):
-        t0 = clock()
-        fn()
-        ts[i] = clock() - t0
-    ts *= 1e-3
-    return float(np.median(ts)), float(np.percentile(ts, 95))
+    """Median and p95 [us] of ``fn()`` (bench/common.py's timing loop)."""
+    r = time_calls(fn, calls, warmup)
+    return r["median_us"], r["p95_us"]
 
 
 def run(calls: int, warmup: int) -> dict:
