@@ -24,9 +24,10 @@ class SimConfig:
 
     # -- time ------------------------------------------------------------------------------
     physics_dt: float = 0.0002  # paper: 0.2 ms physics step
-    # choose (docs/sim.md): METHOD 3 suggests 1 ms; 2 ms gives the same results (hold 0.0355 vs
-    # 0.0358 kg m/s) for ~30 % less wall time. An integer multiple of physics_dt.
-    control_dt: float = 0.002
+    # choose (docs/sim.md): METHOD 3 suggests 1 ms; 5 ms (200 Hz) gives the same episodes (hold
+    # 0.0348 vs 0.0358 kg m/s at 1 ms, the constant-velocity table within 0.0005) and brings the
+    # whole pipeline near the bare physics' cost. An integer multiple of physics_dt.
+    control_dt: float = 0.005
     learning_dt: float = 0.05  # paper: policy acts every 50 ms
     episode_length: float = 4.5  # choose: ball leaves the fist by ~4.1 s (METHOD.md 5)
     policy_start: float = 0.5  # paper: the policy acts from t = 0.5 s; before, the CoM is held

@@ -81,7 +81,7 @@ class PunchEnv:
         config: SimConfig | None = None,
         balance: BalanceConfig | None = None,
         gui: bool = False,
-        monitor_every: int = 5,
+        monitor_every: int = 2,
         disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
         self.config = cfg = config or SimConfig()

@@ -121,6 +121,7 @@ class World:
         self._base_inertial_quat = np.array(base[4])
         self._n_movable = len(self.joint_ids)
         self._forces = [float(f) for f in self.robot.effort_max[self.joint_order]]
+        self._pushes: list[tuple[int, list[float]]] = []
         self._targets = np.zeros(self._n_movable)
         self._target_vel = np.zeros(self._n_movable)
         self._effort_pb = self.robot.effort_max[self.joint_order].copy()
@@ -196,6 +197,21 @@ class World:
             raise RuntimeError("PyBullet and Pinocchio disagree on the movable joints")
         if self.robot.mass <= 0:  # pragma: no cover
             raise RuntimeError("robot has no mass")
+
+    def apply_force(self, force: tuple[float, float, float], link: int = -1) -> None:
+        """Push the robot with ``force`` [N] (link frame, at its origin) during the next tick.
+
+        PyBullet clears external forces after every physics step; this one is re-applied at each
+        of the tick's physics steps. Call it every tick (e.g. from ``PunchEnv(disturbance=...)``)
+        for a longer push.
+        """
+        self._pushes.append((link, list(force)))
+
+    def _apply_pushes(self) -> None:
+        for link, f in self._pushes:
+            pb.applyExternalForce(
+                self.body, link, f, [0.0, 0.0, 0.0], pb.LINK_FRAME, physicsClientId=self.client
+            )
 
     def _hold_ball(self) -> None:
         if self._ball_lift is not None:
@@ -277,6 +293,7 @@ class World:
         c = self.client
         if self._inner == 1:
             self._hold_ball()
+            self._apply_pushes()
             pb.stepSimulation(physicsClientId=c)
         else:
             cfg = self.config
@@ -295,7 +312,9 @@ class World:
                     body, ids, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c
                 )
                 self._hold_ball()
+                self._apply_pushes()
                 pb.stepSimulation(physicsClientId=c)
+        self._pushes.clear()
         self.t += self.config.control_dt
 
     def sense(self) -> Sensors:

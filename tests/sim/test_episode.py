@@ -6,7 +6,6 @@ import math
 import resource
 
 import numpy as np
-import pybullet as pb
 import pytest
 
 from sim.config import SimConfig
@@ -15,7 +14,7 @@ from sim.errors import PolicyError, SimConfigError
 from sim.policies import ConstantPolicy, HoldPolicy, parse_policy
 
 # Calibrated baseline (docs/sim.md): the hold policy's ball momentum with the frozen constants.
-BASELINE_MOMENTUM = 0.0355  # kg m/s; paper 0.037
+BASELINE_MOMENTUM = 0.0348  # kg m/s at the 5 ms control tick; paper 0.037
 
 
 @pytest.fixture(scope="module")
@@ -85,14 +84,7 @@ def test_fresh_env_matches_reused_env(env: PunchEnv, baseline) -> None:
 def test_jump_gives_penalty_and_ends(env: PunchEnv) -> None:
     def lift(t: float, world) -> None:
         if t > 1.0:  # a strong upward pull on the torso: both feet leave the floor
-            pb.applyExternalForce(
-                world.body,
-                -1,
-                [0, 0, 400.0],
-                [0, 0, 0],
-                pb.LINK_FRAME,
-                physicsClientId=world.client,
-            )
+            world.apply_force((0.0, 0.0, 300.0))
 
     env.disturbance = lift
     try:
@@ -105,11 +97,9 @@ def test_jump_gives_penalty_and_ends(env: PunchEnv) -> None:
 
 
 def test_fall_ends_episode(env: PunchEnv) -> None:
-    def push(t: float, world) -> None:  # acts on the first physics step of each tick
-        if 1.0 < t < 1.3:
-            pb.applyExternalForce(
-                world.body, -1, [80.0, 0, 0], [0, 0, 0], pb.LINK_FRAME, physicsClientId=world.client
-            )
+    def push(t: float, world) -> None:  # 30 N forward on the torso for 0.2 s
+        if 1.0 < t < 1.2:
+            world.apply_force((30.0, 0.0, 0.0))
 
     env.disturbance = push
     try:
@@ -145,7 +135,7 @@ def test_sim_config_validation() -> None:
         SimConfig(ball_mass=-1.0)
     with pytest.raises(SimConfigError, match="unknown"):
         SimConfig.from_dict({"ball_colour": "red"})
-    assert SimConfig().substeps == 10 and SimConfig().ticks_per_action == 25
+    assert SimConfig().substeps == 25 and SimConfig().ticks_per_action == 10
     assert SimConfig(control_dt=0.001).substeps == 5
 
 
