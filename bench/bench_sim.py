@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         ("sim s", "sim_s", ".2f"),
         ("wall median s", "wall_median_s", ".3f"),
         ("wall min s", "wall_min_s", ".3f"),
-        ("us / 1 ms tick", "per_tick_us", ".0f"),
+        ("us / control tick", "per_tick_us", ".0f"),
         ("real-time factor", "real_time_factor", ".2f"),
         ("x bare pd_torque", "vs_bare_pd_torque", ".2f"),
     ]
