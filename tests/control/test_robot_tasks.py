@@ -9,6 +9,7 @@ import qpsolvers
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
 from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
+from hoapcom.errors import SingularTaskError
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import Robot
 
@@ -74,9 +75,13 @@ def test_stretched_arm_stays_finite_and_bounded(hoap2: Robot) -> None:
     undamped = RedundancySolver(
         RedundancyConfig.from_right_arm_mask(mask, solver="closed_form", damping_secondary=0.0)
     )
-    with pytest.raises(Exception):  # SingularTaskError (or a huge answer) without damping
+    # without damping the law is singular here: a typed error (or, numerically, a huge answer)
+    try:
         out = undamped.solve(J1, v1, J2, v2)
-        assert np.max(np.abs(out)) < 1e3
+    except SingularTaskError:
+        pass
+    else:
+        assert np.max(np.abs(out)) > 1e3
 
 
 def test_balance_controller_moves_the_com_and_keeps_the_soles(hoap2: Robot) -> None:
