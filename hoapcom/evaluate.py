@@ -30,6 +30,10 @@ import math
 import os
 import sys
 import tempfile
+
+if __name__ == "__main__":  # the CLI: one thread for numpy's BLAS, the cores are PyBullet's
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
 import time
 from dataclasses import dataclass
 from pathlib import Path
