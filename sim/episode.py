@@ -204,8 +204,10 @@ class PunchEnv:
                     out.zmp_margin_min, support_polygon_margin(zmp, self.polygon)
                 )
         if w.ball_released and not out.hit:
-            cps_b = pb.getContactPoints(w.body, w.ball, physicsClientId=w.client)
-            if any(cp[8] <= 0.0 for cp in cps_b):
+            # the ball rests until something touches it: the first tick it moves is the hit (a
+            # stiff contact can begin and end between two ticks, so contacts alone miss it)
+            bv = pb.getBaseVelocity(w.ball, physicsClientId=w.client)[0]
+            if bv[0] * bv[0] + bv[1] * bv[1] + bv[2] * bv[2] > 1e-8:
                 out.hit = True
                 out.hit_time = self.t
         ticks = ctl.ticks
