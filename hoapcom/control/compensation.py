@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hoapcom.control.zmp import readonly_view as _readonly_view
 from hoapcom.errors import ConfigError
 
 __all__ = ["ZmpCompensationConfig", "ZmpCompensator"]
@@ -49,12 +50,6 @@ class ZmpCompensationConfig:
             raise ConfigError(
                 f"ZmpCompensationConfig.measured_zmp_gain = {g!r} is out of range; allowed: [0, 1)"
             )
-
-
-def _readonly_view(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
 
 
 class ZmpCompensator:

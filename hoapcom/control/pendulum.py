@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hoapcom.control.zmp import SupportRegion
+from hoapcom.control.zmp import readonly_view as _readonly_view
 from hoapcom.errors import ConfigError
 
 __all__ = [
@@ -136,12 +137,6 @@ class PendulumPidConfig:
         """Decay rate of the slowest closed-loop mode at ``omega2`` (s^-2, default nominal), 1/s."""
         w2 = self.omega2 if omega2 is None else omega2
         return stability_margin(self.k_p, self.k_i, self.k_d, w2)
-
-
-def _readonly_view(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
 
 
 class InvertedPendulumPid:

@@ -311,3 +311,10 @@ def clamp_to_polygon(
         raise ConfigError(f"point_xy must be (2,); got shape {p.shape}")
     was = SupportRegion(polygon_xy, margin).clamp(p)
     return p, was
+
+
+def readonly_view(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (the per-tick results the control classes hand out)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
