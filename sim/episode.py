@@ -218,7 +218,7 @@ class PunchEnv:
         """Measured CoM (fall), sole tilt and slip, ball: every ``monitor_every`` ticks."""
         cfg = self.config
         w, out = self.world, self.outcome
-        s = w.sense()
+        s = w.sense(contacts=False)  # the tick already read the soles
         kin = w.kin.update(s.q, s.base_position, s.base_quaternion)
         com = kin.com
         dx = float(com[0] - self.com0[0])

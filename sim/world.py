@@ -317,8 +317,12 @@ class World:
         self._pushes.clear()
         self.t += self.config.control_dt
 
-    def sense(self) -> Sensors:
-        """Read joint states, base pose, sole contacts and the ball (one PyBullet pass)."""
+    def sense(self, contacts: bool = True) -> Sensors:
+        """Read joint states, base pose, sole contacts and the ball (one PyBullet pass).
+
+        ``contacts=False`` skips both contact queries (the episode reads the sole contacts every
+        tick itself): the contact fields are then empty and False, not measured.
+        """
         c, body = self.client, self.body
         st = pb.getJointStates(body, self.joint_ids, physicsClientId=c)
         n = self._n_movable
@@ -327,7 +331,7 @@ class World:
         q[self.joint_order] = np.fromiter((s[0] for s in st), float, n)
         qd[self.joint_order] = np.fromiter((s[1] for s in st), float, n)
         pos, quat = self.base_link_pose()
-        cps = pb.getContactPoints(body, self.floor, physicsClientId=c)
+        cps = pb.getContactPoints(body, self.floor, physicsClientId=c) if contacts else ()
         if cps:
             pts = np.array([cp[6] for cp in cps])
             fz = np.array([cp[9] for cp in cps]) * self._force_scale
@@ -339,7 +343,7 @@ class World:
         bp, _ = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)
         bv, _ = pb.getBaseVelocity(self.ball, physicsClientId=c)
         # Bullet reports points within its contact margin too: touching means distance <= 0
-        ball_contact = any(
+        ball_contact = contacts and any(
             cp[8] <= 0.0 for cp in pb.getContactPoints(body, self.ball, physicsClientId=c)
         )
         return Sensors(
