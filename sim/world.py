@@ -11,6 +11,7 @@ from contacts, so no other pair is needed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -222,18 +223,36 @@ class World:
 
     # -- episode interface ----------------------------------------------------------------------
     def hold_or_release_ball(self, t: float) -> bool:
-        """Release the ball (make it collide with fist and forearm) once ``t >= punch_start`` and
-        the fist tip is behind the ball's surface; returns whether it is released."""
+        """Release the ball (make it collide with fist and forearm) once ``t >= punch_start``, the
+        fist tip is behind the ball's surface and no striker shape overlaps the ball; returns
+        whether it is released.
+
+        The overlap test matters: the fist tip is a point, the fist and forearm are boxes. A body
+        that leans forward before the stroke puts the fist inside the (intangible) ball; when the
+        fist draws back, its tip crosses the surface while the box still penetrates it, and a
+        release then would let the contact spring launch the ball with the fist moving backward
+        (a learner found and exploited exactly this, docs/reproduction.md).
+        """
         if self.ball_released:
             return True
         if t < self.config.punch_start:
             return False
         c = self.client
         fist_x = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)[4][0]
-        if fist_x < self.ball_home[0] - self.config.ball_radius:
+        if fist_x < self.ball_home[0] - self.config.ball_radius and self.ball_clearance() > 0.0:
             pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, _STRIKER, physicsClientId=c)
             self.ball_released = True
         return self.ball_released
+
+    def ball_clearance(self, within: float = 0.0) -> float:
+        """Smallest signed distance [m] between the ball and the striker links (fist, forearm).
+
+        Negative: they overlap. Computed whatever the collision masks are; when nothing is closer
+        than ``within`` [m] it returns ``inf`` (the ball is clear by more than that).
+        """
+        pts = pb.getClosestPoints(self.ball, self.body, within, physicsClientId=self.client)
+        d = [cp[8] for cp in pts if cp[4] in self._striker_links]
+        return min(d) if d else math.inf
 
     def save(self) -> tuple[int, float, bool]:
         """Snapshot of the physics state (PyBullet ``saveState``), the clock and the ball holder."""

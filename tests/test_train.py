@@ -86,7 +86,10 @@ def test_cli_run_writes_config_metrics_checkpoint_summary_and_figures(run_a: Pat
     for col in ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds"):
         assert col in rows[0]
     assert all(r["fell"] == "0" and r["jumped"] == "0" for r in rows)
-    assert all(float(r["momentum"]) > 0.0 for r in rows)  # the ball is hit in every episode
+    # exploration may lean the fist into the held ball so that it is not released in time
+    # (tests/sim/test_ball_release.py); a hit always moves the ball, no hit leaves it at rest
+    assert sum(r["hit"] == "1" for r in rows) >= K // 2
+    assert all((float(r["momentum"]) > 0.0) == (r["hit"] == "1") for r in rows)
     assert len({r["return"] for r in rows}) == K  # exploration: every episode differs
     assert (run_a / "seed_0" / "metrics.csv").read_text() == (run_a / "metrics.csv").read_text()
 
