@@ -22,6 +22,7 @@ module; PyBullet is not imported).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -420,6 +421,24 @@ USER_ERRORS: tuple[type[Exception], ...] = (
     ConfigError,
     HoapcomError,
 )
+
+
+def add_config_arguments(
+    parser: argparse.ArgumentParser, config_help: str, set_example: str
+) -> None:
+    """The ``--config FILE`` and repeatable ``--set SECTION.FIELD=VALUE`` options of the CLIs.
+
+    They land in ``args.config`` and ``args.overrides``; :func:`load_run_config` reads them.
+    """
+    parser.add_argument("--config", metavar="FILE", help=config_help)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help=f"override one field, e.g. --set {set_example} (repeatable)",
+    )
 
 
 def config_error_types() -> tuple[type[Exception], ...]:

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from hoapcom.config import USER_ERRORS, RunConfig, load_run_config
+from hoapcom.config import USER_ERRORS, RunConfig, add_config_arguments, load_run_config
 from hoapcom.errors import HoapcomError
 from learn import ActorCritic, AffineStateScaler, CheckpointError, LearnError, load_checkpoint
 
@@ -263,19 +263,11 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also write OUT/snapshots.png: frames at run.snapshot_times (paper Fig. 6)",
     )
-    p.add_argument(
-        "--config",
-        metavar="FILE",
-        help="TOML (or a run's config.json) for the sim / balance settings; with a checkpoint "
-        "its own run configuration is the base",
-    )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="override one field, e.g. --set sim.episode_length=4.0 (repeatable)",
+    add_config_arguments(
+        p,
+        "TOML (or a run's config.json) for the sim / balance settings; with a checkpoint its own "
+        "run configuration is the base",
+        "sim.episode_length=4.0",
     )
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
     return p

@@ -65,6 +65,7 @@ from hoapcom.config import (
     USER_ERRORS,
     RunConfig,
     RunConfigError,
+    add_config_arguments,
     load_run_config,
     parse_seeds,
 )
@@ -1045,15 +1046,7 @@ def _parser() -> argparse.ArgumentParser:
         help="continue the run in DIR (or --out) from its checkpoints; --episodes/--seeds may "
         "extend it",
     )
-    p.add_argument("--config", metavar="FILE", help="TOML file: [run] [learner] [sim] [balance]")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="override one field, e.g. --set learner.eta=0.1 (repeatable)",
-    )
+    add_config_arguments(p, "TOML file: [run] [learner] [sim] [balance]", "learner.eta=0.1")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     return p
