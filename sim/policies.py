@@ -3,8 +3,8 @@
 CoM x is the measured CoM relative to the support-polygon centre (what ``PunchEnv`` observes).
 
 ``None`` as an action means "hold": the controller's outer loop brings the CoM back to its
-initial point (the paper's baseline). Built in: :class:`HoldPolicy`, :class:`ConstantPolicy`;
-:func:`parse_policy` turns ``"hold"`` / ``"constant:0.05"`` into one.
+initial point (the paper's baseline). Built in: :class:`HoldPolicy`, :class:`ConstantPolicy`,
+:class:`PiecewisePolicy`; :func:`parse_policy` turns ``"hold"`` / ``"constant:0.05"`` into one.
 """
 
 from __future__ import annotations
@@ -57,20 +57,56 @@ class ConstantPolicy:
         return f"ConstantPolicy({self.v}, t_on={self.t_on}, t_off={self.t_off})"
 
 
+class PiecewisePolicy:
+    """Constant target CoM x velocities on disjoint windows, hold elsewhere.
+
+    ``segments`` is a sequence of ``(v, t_on, t_off)``; e.g. ``[(-0.03, 3.0, 3.5), (0.06, 3.5,
+    3.8)]`` draws the CoM back before the stroke and drives it forward during it.
+    """
+
+    def __init__(self, segments: list[tuple[float, float, float]]) -> None:
+        if not segments:
+            raise PolicyError("a piecewise policy needs at least one segment V@T0-T1")
+        parts = sorted((ConstantPolicy(*seg) for seg in segments), key=lambda p: p.t_on)
+        for a, b in zip(parts, parts[1:], strict=False):
+            if b.t_on < a.t_off:
+                raise PolicyError(
+                    f"policy windows overlap: {a.t_on}-{a.t_off} s and {b.t_on}-{b.t_off} s"
+                )
+        self.parts = parts
+
+    def __call__(self, com_x: float, t: float) -> float | None:
+        for p in self.parts:
+            if p.t_on <= t < p.t_off:
+                return p.v
+        return None
+
+    def __repr__(self) -> str:
+        segs = ", ".join(f"({p.v}, {p.t_on}, {p.t_off})" for p in self.parts)
+        return f"PiecewisePolicy([{segs}])"
+
+
 def parse_policy(spec: str) -> Policy:
-    """``"hold"``, ``"constant:V"`` or ``"constant:V@T0-T1"`` (V in m/s, window in s)."""
+    """``"hold"``, ``"constant:V"``, ``"constant:V@T0-T1"`` or several windows joined by ``+``:
+    ``"constant:-0.03@3.0-3.5+0.06@3.5-3.8"`` (V in m/s, windows in s, hold outside them)."""
     if spec == "hold":
         return HoldPolicy()
     if spec.startswith("constant:"):
         body = spec.split(":", 1)[1]
         try:
-            if "@" in body:
-                v_s, window = body.split("@", 1)
+            if "@" not in body:
+                return ConstantPolicy(float(body))
+            segments = []
+            for part in body.split("+"):
+                v_s, window = part.split("@", 1)
                 t0, t1 = (float(x) for x in window.split("-", 1))
-                return ConstantPolicy(float(v_s), t0, t1)
-            return ConstantPolicy(float(body))
+                segments.append((float(v_s), t0, t1))
         except ValueError:
             raise PolicyError(
-                f"cannot read {spec!r}; use e.g. constant:0.05 or constant:0.1@3.5-4.0"
+                f"cannot read {spec!r}; use e.g. constant:0.05, constant:0.1@3.5-4.0 or "
+                "constant:-0.03@3.0-3.5+0.06@3.5-3.8"
             ) from None
+        if len(segments) == 1:
+            return ConstantPolicy(*segments[0])
+        return PiecewisePolicy(segments)
     raise PolicyError(f"unknown policy {spec!r}; use 'hold', 'constant:V' or a checkpoint path")

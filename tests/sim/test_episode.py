@@ -121,7 +121,23 @@ def test_policy_specs() -> None:
     p = parse_policy("constant:0.1@3.5-4.0")
     assert p(0.0, 3.6) == 0.1 and p(0.0, 3.4) is None and p(0.0, 4.0) is None
     assert parse_policy("constant:-0.05")(0.0, 1.0) == -0.05
-    for bad in ("constant:fast", "constant:0.1@4-3", "wiggle", "constant:nan"):
+    two = parse_policy("constant:-0.03@3.0-3.5+0.06@3.5-3.8")
+    assert [two(0.0, t) for t in (2.9, 3.0, 3.49, 3.5, 3.79, 3.8)] == [
+        None,
+        -0.03,
+        -0.03,
+        0.06,
+        0.06,
+        None,
+    ]
+    for bad in (
+        "constant:fast",
+        "constant:0.1@4-3",
+        "wiggle",
+        "constant:nan",
+        "constant:0.1@3-4+0.2@3.5-3.8",  # overlapping windows
+        "constant:0.1@3-4+",
+    ):
         with pytest.raises(PolicyError):
             parse_policy(bad)
 
