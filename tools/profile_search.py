@@ -1,22 +1,27 @@
 """Open-loop CoM-velocity profiles: what momentum the stack allows without learning.
 
-Usage: python tools/profile_search.py OUT.jsonl SPEC [SPEC ...]
+Usage: python tools/profile_search.py OUT.jsonl [--set SECTION.FIELD=VALUE ...] SPEC [SPEC ...]
 Each SPEC is a ``sim.policies.parse_policy`` spec (``hold``, ``constant:V@T0-T1``, several
 windows joined by ``+``). One JSON line per spec: momentum, hit time, falls/jumps, ZMP margin,
-CoM range. One environment is reused (episodes are bit-identical to fresh ones). The grid used in
-docs/reproduction.md ("what limits the ratio") is in its command table.
+foot tilt and slip (degrees of tilt mean a heel left the floor: not a fall by the episode's
+rule, but not "feet flat" either), CoM range and the overrides. ``--set`` takes the overrides
+of ``hoapcom.train`` (e.g. ``balance.compensation.measured_zmp_gain=0.5``). One environment is
+reused (its episodes are bit-identical to fresh ones). docs/reproduction.md lists the grids.
 """
 
 import json
 import sys
 import time
 
-from sim.config import SimConfig
+from hoapcom.config import load_run_config
 from sim.episode import PunchEnv, run_episode
 from sim.policies import parse_policy
 
-out_path, specs = sys.argv[1], sys.argv[2:]
-env = PunchEnv(SimConfig())
+out_path, args = sys.argv[1], sys.argv[2:]
+overrides = [args[i + 1] for i, a in enumerate(args) if a == "--set"]
+specs = [a for i, a in enumerate(args) if a != "--set" and (i == 0 or args[i - 1] != "--set")]
+cfg = load_run_config(None, overrides)
+env = PunchEnv(cfg.sim, cfg.balance)
 with open(out_path, "a") as f:
     for spec in specs:
         t0 = time.perf_counter()
@@ -29,11 +34,18 @@ with open(out_path, "a") as f:
             "fell": o.fell,
             "jumped": o.jumped,
             "zmp_margin_min": o.zmp_margin_min,
+            "foot_tilt_max_deg": o.foot_tilt_max_deg,
+            "foot_slip_max_m": o.foot_slip_max_m,
             "com_x_max": o.com_x_max,
             "com_x_min": o.com_x_min,
+            "overrides": overrides,
             "wall_seconds": time.perf_counter() - t0,
         }
         f.write(json.dumps(row) + "\n")
         f.flush()
-        print(f"{spec:45s} {o.momentum:.4f} fell={o.fell} hit={row['hit_time']}", flush=True)
+        print(
+            f"{spec:50s} {o.momentum:.4f} fell={o.fell} tilt={o.foot_tilt_max_deg:.1f}deg "
+            f"hit={row['hit_time']}",
+            flush=True,
+        )
 env.close()
