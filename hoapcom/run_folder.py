@@ -1,0 +1,181 @@
+"""The run folder of ``hoapcom.train``: paths, CSV and atomic text files, locks, merged metrics.
+
+Layout (see :mod:`hoapcom.train`)::
+
+    OUT/config.json  OUT/metrics.csv  OUT/summary.json  OUT/baseline.json  OUT/sittings.jsonl
+    OUT/seed_N/metrics.csv  OUT/seed_N/checkpoint.npz  OUT/seed_N/final_eval.json
+
+Also the exit codes and the run-level errors every part of the training job shares.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.errors import HoapcomError
+
+EXIT_OK, EXIT_CRASH, EXIT_USAGE, EXIT_CHECKPOINT, EXIT_DIVERGED, EXIT_INTERRUPTED = (
+    0,
+    1,
+    2,
+    3,
+    4,
+    130,
+)
+
+
+class TrainError(HoapcomError):
+    """A training run cannot start or continue (run folder, resume, lock)."""
+
+    exit_code = EXIT_USAGE
+
+
+class RunFolderError(TrainError):
+    """The output folder holds another run, or nothing to resume."""
+
+    exit_code = EXIT_CHECKPOINT
+
+
+METRICS_COLUMNS = (
+    "seed",
+    "episode",  # 0-based index of the episode within the seed
+    "return",  # undiscounted sum of rewards (eq. 26)
+    "momentum",  # kg m/s, ball momentum at the end of the episode
+    "fell",
+    "jumped",
+    "hit",
+    "n_steps",  # 50 ms learning steps played
+    "zmp_margin_min",  # m, min distance of the measured ZMP to the support-polygon edge
+    "foot_tilt_max_deg",
+    "foot_slip_max_m",
+    "wall_seconds",  # s, wall time of the episode including the learner's updates
+)
+EVAL_COLUMNS = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+
+
+def seed_dir(out: Path, seed: int) -> Path:
+    return out / f"seed_{seed}"
+
+
+def checkpoint_path(out: Path, seed: int) -> Path:
+    return seed_dir(out, seed) / "checkpoint.npz"
+
+
+def fmt_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return repr(float(v)) if math.isfinite(v) else ""
+    return str(int(v)) if isinstance(v, np.integer) else str(v)
+
+
+def csv_text(columns: tuple[str, ...], rows: list[list[Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([fmt_cell(v) for v in r])
+    return buf.getvalue()
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+@contextlib.contextmanager
+def flock(path: Path, what: str, wait_s: float = 0.0) -> Iterator[None]:
+    """Hold an exclusive advisory lock on path (POSIX; a no-op where fcntl is missing)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    f = path.open("a+")
+    deadline = time.monotonic() + wait_s
+    try:
+        while True:
+            try:
+                fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise TrainError(
+                        f"{what} is in use by another hoapcom.train process ({path} is locked): "
+                        "wait for it to finish or stop it, then retry"
+                    ) from None
+                time.sleep(0.5)
+        yield
+    finally:
+        f.close()
+
+
+def merge_metrics(out: Path, seeds: tuple[int, ...]) -> Path:
+    """Concatenate the seeds' metrics.csv (in seed order) into OUT/metrics.csv, atomically."""
+    parts = [",".join(METRICS_COLUMNS) + "\n"]
+    for s in seeds:
+        log = seed_dir(out, s) / "metrics.csv"
+        if not log.is_file():
+            continue
+        lines = log.read_text().splitlines(keepends=True)[1:]
+        # a kill in the middle of a write can leave a partial last line: keep whole rows only
+        parts += [
+            ln for ln in lines if ln.endswith("\n") and ln.count(",") == len(METRICS_COLUMNS) - 1
+        ]
+    path = out / "metrics.csv"
+    write_text_atomic(path, "".join(parts))
+    return path
+
+
+def read_sittings(out: Path) -> list[dict[str, Any]]:
+    path = out / "sittings.jsonl"
+    if not path.is_file():
+        return []
+    items = []
+    for line in path.read_text().splitlines():
+        with contextlib.suppress(ValueError):
+            items.append(json.loads(line))
+    return items
+
+
+def append_sitting(out: Path, record: dict[str, Any]) -> None:
+    with (out / "sittings.jsonl").open("a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def finite_json(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
+def machine_info() -> dict[str, Any]:
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+    }

@@ -1,0 +1,374 @@
+"""One unit of training work, run in-process or in a spawned worker: a seed or the baseline.
+
+:func:`run_job` trains one seed from its checkpoint to ``run.episodes`` (logging every episode,
+checkpointing atomically every ``run.checkpoint_every``) and evaluates its deterministic policy,
+or plays the ``hold`` baseline; failures come back as :class:`SeedFailure`, never as a crash of
+the whole run. :func:`worker_main` is the entry point of a spawned worker process.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.config import USER_ERRORS, RunConfig
+from hoapcom.evaluate import (
+    CHECKPOINT_KIND,
+    CHECKPOINT_VERSION,
+    LearnedPolicy,
+    LearnerEnv,
+    SeedCheckpoint,
+    build_env,
+    make_scaler,
+    read_seed_checkpoint,
+    rollout,
+    write_json_atomic,
+)
+from hoapcom.run_folder import (
+    EVAL_COLUMNS,
+    METRICS_COLUMNS,
+    checkpoint_path,
+    csv_text,
+    finite_json,
+    flock,
+    fmt_cell,
+    seed_dir,
+    write_text_atomic,
+)
+from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
+
+
+@dataclass
+class SeedFailure:
+    """One seed's failure: kind is 'divergence', 'checkpoint', 'config' or 'crash'."""
+
+    seed: int | None
+    kind: str
+    error_type: str
+    message: str
+
+
+@dataclass
+class Job:
+    """A unit of work for a worker: train (and evaluate) one seed, or the hold baseline."""
+
+    kind: str  # "seed" or "baseline"
+    seed: int | None
+    out: str
+    config: dict[str, Any]  # RunConfig.to_dict()
+    evaluate: bool = True
+    parent_pid: int | None = None  # set in subprocesses: exit if the parent dies
+    env_factory: Callable[[RunConfig], Any] | None = None
+    on_episode: Callable[[int, int], None] | None = None  # tests: called after each episode
+
+    @property
+    def key(self) -> str:
+        return "baseline" if self.kind == "baseline" else f"seed_{self.seed}"
+
+
+def _new_learner(config: RunConfig, seed: int) -> ActorCritic:
+    return ActorCritic(config.learner, np.random.default_rng(seed))
+
+
+def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
+    """The checkpoint must belong to this seed and this run's learning configuration."""
+    if ck.seed != seed:
+        raise CheckpointError(
+            f"{ck.path} belongs to seed {ck.seed}, not seed {seed}: restore the right file or "
+            f"delete {ck.path.parent} to retrain seed {seed}"
+        )
+    diffs = config.result_differences(ck.config)
+    if diffs:
+        raise CheckpointError(
+            f"{ck.path} was trained with a different configuration ({', '.join(diffs)}): "
+            "resume with the run's own config.json, or train into a new --out folder"
+        )
+    if ck.episode > config.episodes:
+        raise CheckpointError(
+            f"seed {seed} has already trained {ck.episode} episodes, more than run.episodes = "
+            f"{config.episodes}: resume with --episodes {ck.episode} or more"
+        )
+
+
+def _load_seed_state(
+    out: Path, config: RunConfig, seed: int
+) -> tuple[ActorCritic, list[list[Any]], list[list[Any]], float]:
+    """Learner, metrics rows, eval rows and training wall time from the checkpoint (or fresh)."""
+    path = checkpoint_path(out, seed)
+    if not path.exists():
+        check_missing_checkpoint(out, config, seed)
+        return _new_learner(config, seed), [], [], 0.0
+    ck = read_seed_checkpoint(path)
+    check_checkpoint(ck, config, seed)
+    try:
+        learner = ck.learner()
+        rows = [list(r) for r in ck.payload["metrics"]["rows"]]
+        evals = [list(r) for r in ck.payload["evals"]["rows"]]
+        wall = float(ck.payload["train_wall_seconds"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"checkpoint {path} is incomplete ({exc!r}): delete {path.parent} to retrain seed "
+            f"{seed}, or restore the file"
+        ) from None
+    if len(rows) != ck.episode or (rows and rows[-1][1] != ck.episode - 1):
+        raise CheckpointError(
+            f"checkpoint {path} is inconsistent ({len(rows)} metrics rows for {ck.episode} "
+            f"episodes): delete {path.parent} to retrain seed {seed}"
+        )
+    return learner, rows, evals, wall
+
+
+def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
+    """No checkpoint: fine unless the seed's log shows it should have written one."""
+    log = seed_dir(out, seed) / "metrics.csv"
+    if not log.is_file():
+        return
+    with log.open() as f:
+        n = max(0, sum(1 for _ in f) - 1)
+    if n > config.checkpoint_every:
+        raise CheckpointError(
+            f"{checkpoint_path(out, seed)} is missing although {log} shows {n} episodes: "
+            f"restore the checkpoint, or delete {seed_dir(out, seed)} to retrain seed {seed} "
+            "from scratch"
+        )
+
+
+def _metrics_row(
+    seed: int, episode: int, ret: float, n_steps: int, outcome: dict[str, Any], wall: float
+) -> list[Any]:
+    return [
+        seed,
+        episode,
+        float(ret),
+        outcome.get("momentum"),
+        int(bool(outcome.get("fell"))),
+        int(bool(outcome.get("jumped"))),
+        int(bool(outcome.get("hit"))),
+        int(n_steps),
+        outcome.get("zmp_margin_min"),
+        outcome.get("foot_tilt_max_deg"),
+        outcome.get("foot_slip_max_m"),
+        float(wall),
+    ]
+
+
+def _outcome_dict(env: Any) -> dict[str, Any]:
+    out = getattr(env, "outcome", None)
+    if out is None:
+        return {}
+    d = out.to_dict() if hasattr(out, "to_dict") else dict(out)
+    clean: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, np.generic):
+            v = v.item()
+        clean[k] = None if isinstance(v, float) and not math.isfinite(v) else v
+    return clean
+
+
+def _make_env(job: Job, config: RunConfig) -> Any:
+    return job.env_factory(config) if job.env_factory is not None else build_env(config)
+
+
+def _save_seed_checkpoint(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    learner: ActorCritic,
+    rows: list[list[Any]],
+    evals: list[list[Any]],
+    wall: float,
+) -> None:
+    payload = {
+        "kind": CHECKPOINT_KIND,
+        "version": CHECKPOINT_VERSION,
+        "seed": seed,
+        "episode": learner.episode,
+        "learner": learner.state_dict(),
+        "run": config.to_dict(),
+        "metrics": {"columns": list(METRICS_COLUMNS), "rows": rows},
+        "evals": {"columns": list(EVAL_COLUMNS), "rows": evals},
+        "train_wall_seconds": wall,
+        "written": datetime.now().isoformat(timespec="seconds"),
+    }
+    save_checkpoint(checkpoint_path(out, seed), payload)
+
+
+def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
+    """Train seed job.seed to config.episodes from its checkpoint, then evaluate it."""
+    config = RunConfig.from_dict(job.config, where="run config")
+    out = Path(job.out)
+    seed = int(job.seed)  # type: ignore[arg-type]
+    sdir = seed_dir(out, seed)
+    sdir.mkdir(parents=True, exist_ok=True)
+    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
+        learner, rows, evals, wall = _load_seed_state(out, config, seed)
+        # The live logs restart from the checkpoint: rows after it are replayed identically.
+        log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
+        write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
+        if config.eval_every:
+            write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
+        final_path = sdir / "final_eval.json"
+        needs_eval = job.evaluate and not final_eval_done(final_path, learner.episode, config)
+        report(("start", seed, learner.episode))
+        if learner.episode >= config.episodes and not needs_eval:
+            return
+        env = _make_env(job, config)
+        try:
+            scaler = make_scaler(config)
+            lenv = LearnerEnv(env, scaler)
+            with log_path.open("a", newline="") as log:
+                writer = csv.writer(log, lineterminator="\n")
+                while learner.episode < config.episodes:
+                    if job.parent_pid is not None and os.getppid() != job.parent_pid:
+                        return  # the parent died (kill -9): stop, the checkpoint is on disk
+                    idx = learner.episode
+                    t0 = time.perf_counter()
+                    try:
+                        stats = learner.run_episode(lenv, seed=idx)
+                    except DivergenceError:
+                        learner.abort_episode()
+                        raise
+                    dt = time.perf_counter() - t0
+                    wall += dt
+                    outcome = _outcome_dict(lenv)
+                    row = _metrics_row(seed, idx, stats.episode_return, stats.n_steps, outcome, dt)
+                    rows.append(row)
+                    writer.writerow([fmt_cell(v) for v in row])
+                    log.flush()
+                    if config.eval_every and (idx + 1) % config.eval_every == 0:
+                        evals.append(_periodic_eval(env, learner, scaler, seed, idx + 1))
+                        with eval_path.open("a", newline="") as ef:
+                            csv.writer(ef, lineterminator="\n").writerow(
+                                [fmt_cell(v) for v in evals[-1]]
+                            )
+                    if (idx + 1) % config.checkpoint_every == 0 or idx + 1 == config.episodes:
+                        _save_seed_checkpoint(out, config, seed, learner, rows, evals, wall)
+                    report(
+                        (
+                            "episode",
+                            seed,
+                            idx,
+                            outcome.get("momentum"),
+                            stats.episode_return,
+                            row[4],
+                            row[5],
+                        )
+                    )
+                    if job.on_episode is not None:
+                        job.on_episode(seed, idx)
+            if job.evaluate and not final_eval_done(final_path, learner.episode, config):
+                o, traj = rollout(env, LearnedPolicy(learner, scaler))
+                write_json_atomic(
+                    final_path,
+                    finite_json(
+                        {
+                            "seed": seed,
+                            "episode": learner.episode,
+                            "outcome": o,
+                            "trajectory": traj,
+                            "state_x_range_m": list(config.state_x_range_m),
+                            "sim": config.sim.to_dict(),
+                        }
+                    ),
+                )
+        finally:
+            env.close()
+
+
+def final_eval_done(path: Path, episode: int, config: RunConfig) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        d = json.loads(path.read_text())
+        return d.get("episode") == episode and d.get("sim") == json.loads(
+            json.dumps(config.sim.to_dict())
+        )
+    except (OSError, ValueError):
+        return False
+
+
+def _periodic_eval(env: Any, learner: ActorCritic, scaler: Any, seed: int, episode: int) -> list:
+    t0 = time.perf_counter()
+    o, traj = rollout(env, LearnedPolicy(learner, scaler))
+    ret = float(sum(traj["reward"]))
+    return [
+        seed,
+        episode,
+        ret,
+        o.get("momentum"),
+        int(bool(o.get("fell"))),
+        int(bool(o.get("jumped"))),
+        time.perf_counter() - t0,
+    ]
+
+
+def _baseline(job: Job, report: Callable[[tuple], None]) -> None:
+    """The hold baseline (deterministic, shared by all seeds) into OUT/baseline.json."""
+    from sim.policies import HoldPolicy
+
+    config = RunConfig.from_dict(job.config, where="run config")
+    env = _make_env(job, config)
+    try:
+        o, traj = rollout(env, HoldPolicy())
+    finally:
+        env.close()
+    write_json_atomic(
+        Path(job.out) / "baseline.json",
+        finite_json(
+            {
+                "policy": "hold",
+                "outcome": o,
+                "trajectory": traj,
+                "sim": config.sim.to_dict(),
+                "balance": config.to_dict()["balance"],
+            }
+        ),
+    )
+    report(("baseline", o.get("momentum")))
+
+
+def run_job(job: Job, report: Callable[[tuple], None]) -> SeedFailure | None:
+    """Run a job; a failure becomes a SeedFailure (KeyboardInterrupt propagates)."""
+    try:
+        if job.kind == "baseline":
+            _baseline(job, report)
+        else:
+            _train_seed(job, report)
+    except DivergenceError as exc:
+        ck = checkpoint_path(Path(job.out), job.seed) if job.seed is not None else None
+        where = (
+            f" The last good checkpoint {ck} is intact (nothing is written after a NaN); a "
+            "resume would repeat the same episodes, so start a new run (new --out) with a "
+            "smaller learner.eta or learner.alpha_v."
+            if ck is not None and ck.exists()
+            else " No checkpoint was written for this seed."
+        )
+        return SeedFailure(job.seed, "divergence", type(exc).__name__, f"{exc}{where}")
+    except CheckpointError as exc:
+        return SeedFailure(job.seed, "checkpoint", type(exc).__name__, str(exc))
+    except USER_ERRORS as exc:
+        return SeedFailure(job.seed, "config", type(exc).__name__, str(exc))
+    except Exception as exc:  # a bug or a simulator failure: keep the traceback
+        tb = traceback.format_exc(limit=8)
+        return SeedFailure(job.seed, "crash", type(exc).__name__, f"{exc}\n{tb}")
+    return None
+
+
+def worker_main(job: Job, q: Any) -> None:
+    """Entry point of a spawned worker process: run the job, report through q."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent coordinates Ctrl-C
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    failure = run_job(job, q.put)
+    q.put(("failed", job.key, failure) if failure is not None else ("done", job.key))

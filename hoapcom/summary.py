@@ -1,0 +1,136 @@
+"""``summary.json`` of a finished run: baseline vs. learned momentum, ratio, convergence, falls."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.config import RunConfig
+from hoapcom.evaluate import read_seed_checkpoint
+from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
+from hoapcom.run_folder import checkpoint_path, finite_json, machine_info, read_sittings, seed_dir
+
+PAPER = {
+    "baseline_momentum": 0.037,
+    "learned_momentum": 0.085,
+    "learned_std": 0.005,
+    "ratio": 2.3,
+    "episodes_to_converge": 3000,
+}
+
+
+def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
+    """summary.json of a finished run (every seed trained and evaluated)."""
+    baseline = json.loads((out / "baseline.json").read_text())["outcome"]
+    b = baseline["momentum"]
+    learned: dict[int, dict[str, Any]] = {}
+    all_rows: list[list[Any]] = []
+    train_wall = 0.0
+    curves = []
+    for s in config.seeds:
+        ck = read_seed_checkpoint(checkpoint_path(out, s))
+        rows = ck.payload["metrics"]["rows"]
+        all_rows += rows
+        train_wall += float(ck.payload["train_wall_seconds"])
+        curves.append([math.nan if r[3] is None else float(r[3]) for r in rows])
+        learned[s] = json.loads((seed_dir(out, s) / "final_eval.json").read_text())["outcome"]
+    n = min(len(c) for c in curves)
+    mean_curve = np.nanmean(np.array([c[:n] for c in curves]), axis=0)
+    w, frac = config.moving_average_window, config.converge_fraction
+    per_seed_conv = {
+        str(s): episodes_to_converge(c, w, frac) for s, c in zip(config.seeds, curves, strict=True)
+    }
+    moms = [float(learned[s]["momentum"]) for s in config.seeds]
+    mean = statistics.fmean(moms)
+    std = statistics.pstdev(moms) if len(moms) > 1 else 0.0
+    n_ep = len(all_rows)
+    falls = sum(int(r[4]) for r in all_rows)
+    jumps = sum(int(r[5]) for r in all_rows)
+    both = sum(int(r[4] or r[5]) for r in all_rows)
+    sittings = read_sittings(out)
+    wall_total = sum(float(s.get("elapsed_seconds", 0.0)) for s in sittings)
+    final_ma = [float(moving_average(c, w)[-1]) for c in curves if c]
+    return finite_json(
+        {
+            "baseline_momentum": b,
+            "learned_momentum_mean": mean,
+            "learned_momentum_std": std,
+            "learned_momentum_std_definition": "population std (ddof=0) over seeds",
+            "learned_momentum_per_seed": {
+                str(s): m for s, m in zip(config.seeds, moms, strict=True)
+            },
+            "ratio": mean / b if b else None,
+            "episodes_to_converge": episodes_to_converge(mean_curve, w, frac),
+            "episodes_to_converge_per_seed": per_seed_conv,
+            "episodes_to_converge_definition": CONVERGENCE_DEFINITION.format(
+                window=w, fraction=frac
+            ),
+            "training_momentum_last_window_mean": statistics.fmean(final_ma) if final_ma else None,
+            "fall_share": falls / n_ep if n_ep else None,
+            "jump_share": jumps / n_ep if n_ep else None,
+            "fall_or_jump_share": both / n_ep if n_ep else None,
+            "fall_or_jump_share_definition": "share of all training episodes (all seeds) ended "
+            "by a fall or by both feet off the ground (reward -5)",
+            "final_policy_falls": sum(bool(learned[s]["fell"]) for s in config.seeds),
+            "final_policy_jumps": sum(bool(learned[s]["jumped"]) for s in config.seeds),
+            "final_policy_zmp_margin_min": min(
+                (
+                    learned[s]["zmp_margin_min"]
+                    for s in config.seeds
+                    if learned[s]["zmp_margin_min"] is not None
+                ),
+                default=None,
+            ),
+            "baseline": {
+                k: baseline.get(k)
+                for k in (
+                    "momentum",
+                    "fell",
+                    "jumped",
+                    "zmp_margin_min",
+                    "foot_tilt_max_deg",
+                    "foot_slip_max_m",
+                )
+            },
+            "episodes": config.episodes,
+            "seeds": list(config.seeds),
+            "training_episodes_total": n_ep,
+            "train_wall_seconds": train_wall,
+            "episodes_per_minute_per_process": 60.0 * n_ep / train_wall if train_wall else None,
+            "wall_seconds": wall_total,
+            "sittings": len(sittings),
+            "machine": machine_info(),
+            "paper": PAPER,
+        }
+    )
+
+
+def print_summary(s: dict[str, Any], out: Path) -> None:
+    def f(v: Any, fmt: str) -> str:
+        return "n/a" if v is None else format(v, fmt)
+
+    print(f"run folder: {out}")
+    print(
+        f"  hold baseline momentum   {f(s.get('baseline_momentum'), '.4f')} kg m/s   (paper 0.037)"
+    )
+    print(
+        f"  learned momentum         {f(s.get('learned_momentum_mean'), '.4f')} +- "
+        f"{f(s.get('learned_momentum_std'), '.4f')} kg m/s over {len(s.get('seeds', []))} "
+        "seeds   (paper 0.085 +- 0.005)"
+    )
+    print(f"  ratio                    {f(s.get('ratio'), '.2f')}   (paper 2.3)")
+    print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
+    print(
+        f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
+        f"{f(s.get('jump_share'), '.1%')};  final policies: {s.get('final_policy_falls')} "
+        f"falls, {s.get('final_policy_jumps')} jumps"
+    )
+    print(
+        f"  wall time                {f(s.get('wall_seconds'), '.0f')} s "
+        f"({f(s.get('episodes_per_minute_per_process'), '.1f')} episodes/min per process)"
+    )
