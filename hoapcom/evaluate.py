@@ -51,6 +51,7 @@ __all__ = [
     "LearnedPolicy",
     "LearnerEnv",
     "SeedCheckpoint",
+    "finite_json",
     "make_scaler",
     "read_seed_checkpoint",
     "rollout",
@@ -353,7 +354,7 @@ def evaluate(
             "config": config.to_dict(),
         }
     )
-    summary = _finite(summary)
+    summary = finite_json(summary)
     write_json_atomic(out / "summary.json", summary)
     if learner is not None:
         try:
@@ -373,14 +374,14 @@ def evaluate(
     return summary
 
 
-def _finite(obj: Any) -> Any:
+def finite_json(obj: Any) -> Any:
     """Replace non-finite floats by None (strict JSON)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
+        return [finite_json(v) for v in obj]
     return obj
 
 

@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 
 from hoapcom.config import RunConfig
-from hoapcom.evaluate import read_seed_checkpoint
+from hoapcom.evaluate import finite_json, read_seed_checkpoint
 from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
-from hoapcom.run_folder import checkpoint_path, finite_json, machine_info, read_sittings, seed_dir
+from hoapcom.run_folder import checkpoint_path, machine_info, read_sittings, seed_dir
 
 PAPER = {
     "baseline_momentum": 0.037,
