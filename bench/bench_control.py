@@ -20,6 +20,7 @@ import json
 import os
 import platform
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -105,6 +106,17 @@ def run(calls: int, warmup: int) -> dict:
             warnings.simplefilter("ignore")
             add(f"qp:{backend}", s, p, "bounds inactive")
             add(f"qp:{backend}", s, active, "bounds active")
+    if "osqp" in qpsolvers.available_solvers:  # qpsolvers' fresh OSQP setup at every call
+        s = RedundancySolver(
+            RedundancyConfig.from_right_arm_mask(
+                RIGHT_ARM, qp_backend="osqp", osqp_persistent=False
+            )
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            add("qp:osqp fresh setup per call", s, p, "bounds inactive")
+            add("qp:osqp fresh setup per call", s, active, "bounds active")
+        rows += drifting_ticks(calls, warmup)
     if "osqp" in qpsolvers.available_solvers:  # what OSQP costs at its own default accuracy
         loose = {"eps_abs": 1e-3, "eps_rel": 1e-3, "polishing": False, "delta": 1e-6}
         s = RedundancySolver(
@@ -128,6 +140,58 @@ def run(calls: int, warmup: int) -> dict:
         },
         "results": rows,
     }
+
+
+def drifting_ticks(calls: int, warmup: int) -> list[dict]:
+    """A control-like sequence: the representative problem perturbed by 1 % per tick.
+
+    Solving the same problem again flatters a warm-started solver (it starts at the answer);
+    here each call gets the next of ``calls + warmup`` drifted problems, as a controller does.
+    """
+    rng = np.random.default_rng(2008)
+    p = representative_problem()
+    seq = []
+    for _ in range(calls + warmup):
+        seq.append(dict(p))
+        p = dict(p)
+        for key, scale in (("J1", 0.1), ("J2", 0.1), ("v1", 0.05), ("v2", 0.1)):
+            p[key] = p[key] + 0.01 * scale * rng.standard_normal(p[key].shape)
+    closed = RedundancySolver(RedundancyConfig.from_right_arm_mask(RIGHT_ARM, solver="closed_form"))
+    cases = [("qp:daqp", {"qp_backend": "daqp"})] if "daqp" in qpsolvers.available_solvers else []
+    cases += [
+        ("qp:osqp persistent", {"qp_backend": "osqp"}),
+        ("qp:osqp fresh setup per call", {"qp_backend": "osqp", "osqp_persistent": False}),
+    ]
+    rows = []
+    for name, kw in cases:
+        s = RedundancySolver(RedundancyConfig.from_right_arm_mask(RIGHT_ARM, **kw))
+        n_calls = calls if "fresh" not in name else max(calls // 4, 50)
+        times, worst = [], 0.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i, pr in enumerate(seq[: n_calls + warmup]):
+                args = (pr["J1"], pr["v1"], pr["J2"], pr["v2"])
+                t0 = time.perf_counter_ns()
+                q = s.solve(*args, lb=pr["lb"], ub=pr["ub"])
+                dt = (time.perf_counter_ns() - t0) * 1e-3
+                if i >= warmup:
+                    times.append(dt)
+                    worst = max(worst, float(np.max(np.abs(q - closed.closed_form(*args)))))
+        rows.append(
+            {
+                "solver": name,
+                "case": "drifting ticks",
+                "median_us": round(float(np.median(times)), 2),
+                "p95_us": round(float(np.percentile(times, 95)), 2),
+                "build_median_us": 0.0,
+                "calls": n_calls,
+                "active_bounds": len(s.status().at_lower) + len(s.status().at_upper),
+                "max_abs_diff_closed_form": worst,
+                "level1_residual": None,
+                "setups": getattr(s._osqp, "setups", None),
+            }
+        )
+    return rows
 
 
 def table(res: dict) -> str:

@@ -56,6 +56,7 @@ import qpsolvers
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
+from hoapcom.control.osqp_persistent import PersistentOSQP
 from hoapcom.errors import (
     ConfigError,
     HoapcomError,
@@ -190,6 +191,9 @@ class RedundancyConfig:
     activity_tolerance: float = 1e-7  # rad/s: a joint within this of a bound counts as active
     equality_weight: float = 1.0  # rho / lam2^2 in the QP: rho ||J1 q_dot - v1||^2 makes the
     #                                  Hessian positive definite; no effect on the solution
+    osqp_persistent: bool = True  # with qp_backend="osqp": one OSQP workspace across ticks,
+    #                                  updated and warm-started (osqp_persistent.py), instead of
+    #                                  qpsolvers' fresh setup per call; same answers to 1e-6
 
     def __post_init__(self) -> None:
         mob = _weights("mobility_primary", self.mobility_primary)
@@ -543,6 +547,11 @@ class RedundancySolver:
         self._rho = config.equality_weight * config.damping_secondary**2  # rho, scaled cost
         self._options = config.backend_options()
         self._sparse = config.qp_backend in _SPARSE_ONLY_BACKENDS
+        self._osqp = (
+            PersistentOSQP(self._options)
+            if config.solver == "qp" and config.qp_backend == "osqp" and config.osqp_persistent
+            else None
+        )
         self.fallback_count = 0
         self.solve_count = 0
         self._last: dict[str, Any] | None = None
@@ -786,14 +795,19 @@ class RedundancySolver:
                 "pre-check", f"lower velocity bound above upper bound at joints {idx}"
             )
         try:
-            sol = qpsolvers.solve_problem(
-                pb.to_qpsolvers(self._sparse), solver=backend, **self._options
-            )
+            if self._osqp is not None:
+                xs, reason = self._osqp.solve(pb.P, pb.q, pb.A, pb.b, pb.G, pb.h, pb.lb, pb.ub)
+            else:
+                sol = qpsolvers.solve_problem(
+                    pb.to_qpsolvers(self._sparse), solver=backend, **self._options
+                )
+                xs = sol.x if sol.found else None
+                reason = None if xs is not None else _backend_reason(sol)
         except Exception as exc:  # a backend may raise anything: re-type it
             raise _no_solution(backend, f"{type(exc).__name__}: {exc}") from exc
-        if not sol.found or sol.x is None:
-            raise _no_solution(backend, _backend_reason(sol))
-        x = pb.q_dot(sol.x)
+        if xs is None:
+            raise _no_solution(backend, reason or "solver reported no solution")
+        x = pb.q_dot(xs)
         if not np.isfinite(x).all():
             raise _no_solution(backend, "non-finite solution")
         # check the answer against the tick's own constraints, in q_dot
