@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -42,7 +43,7 @@ def main() -> None:
             ctl.tick(None, sim.fist_reference(t), sim.fist_reference_velocity(t))
             clock["t"] = 3.5 + (t - 3.5 + sim.control_dt) % 0.6  # stay inside the stroke
 
-        r = time_calls(tick, a.n, warmup=300)
+        r: dict[str, Any] = dict(time_calls(tick, a.n, warmup=300))
         r["solver"] = solver if solver == "closed_form" else f"qp:{red.qp_backend}"
         rows.append(r)
     payload = {

@@ -23,6 +23,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import qpsolvers
@@ -142,6 +143,11 @@ def run(calls: int, warmup: int) -> dict:
     }
 
 
+def _active(s: RedundancySolver) -> int:
+    st = s.status()
+    return 0 if st is None else len(st.at_lower) + len(st.at_upper)
+
+
 def drifting_ticks(calls: int, warmup: int) -> list[dict]:
     """A control-like sequence: the representative problem perturbed by 1 % per tick.
 
@@ -157,7 +163,9 @@ def drifting_ticks(calls: int, warmup: int) -> list[dict]:
         for key, scale in (("J1", 0.1), ("J2", 0.1), ("v1", 0.05), ("v2", 0.1)):
             p[key] = p[key] + 0.01 * scale * rng.standard_normal(p[key].shape)
     closed = RedundancySolver(RedundancyConfig.from_right_arm_mask(RIGHT_ARM, solver="closed_form"))
-    cases = [("qp:daqp", {"qp_backend": "daqp"})] if "daqp" in qpsolvers.available_solvers else []
+    cases: list[tuple[str, dict[str, Any]]] = []
+    if "daqp" in qpsolvers.available_solvers:
+        cases.append(("qp:daqp", {"qp_backend": "daqp"}))
     cases += [
         ("qp:osqp persistent", {"qp_backend": "osqp"}),
         ("qp:osqp fresh setup per call", {"qp_backend": "osqp", "osqp_persistent": False}),
@@ -185,7 +193,7 @@ def drifting_ticks(calls: int, warmup: int) -> list[dict]:
                 "p95_us": round(float(np.percentile(times, 95)), 2),
                 "build_median_us": 0.0,
                 "calls": n_calls,
-                "active_bounds": len(s.status().at_lower) + len(s.status().at_upper),
+                "active_bounds": _active(s),
                 "max_abs_diff_closed_form": worst,
                 "level1_residual": None,
                 "setups": getattr(s._osqp, "setups", None),

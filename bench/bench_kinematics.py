@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -58,7 +59,7 @@ def main() -> None:
 
     rows = []
     for name, fn in (("raw pinocchio", raw), ("hoapcom.kinematics", wrapped)):
-        r = time_calls(fn, a.n)
+        r: dict[str, Any] = dict(time_calls(fn, a.n))
         r["variant"] = name
         rows.append(r)
     ratio = rows[1]["median_us"] / rows[0]["median_us"]
