@@ -61,17 +61,17 @@ __all__ = [
 CHECKPOINT_KIND = "hoapcom.train.seed"
 CHECKPOINT_VERSION = 1
 
-#: keys of summary.json that every evaluation writes (issue 4)
-SUMMARY_KEYS = (
+#: what an episode's outcome says about the punch and the balance (also train's summary.json)
+OUTCOME_KEYS = (
     "momentum",
     "fell",
     "jumped",
     "zmp_margin_min",
     "foot_tilt_max_deg",
     "foot_slip_max_m",
-    "sim_seconds",
-    "wall_seconds",
 )
+#: keys of summary.json that every evaluation writes (issue 4)
+SUMMARY_KEYS = (*OUTCOME_KEYS, "sim_seconds", "wall_seconds")
 
 
 class EvaluateError(HoapcomError):

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from hoapcom.config import RunConfig
-from hoapcom.evaluate import finite_json, read_seed_checkpoint
+from hoapcom.evaluate import OUTCOME_KEYS, finite_json, read_seed_checkpoint
 from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
 from hoapcom.run_folder import checkpoint_path, machine_info, read_sittings, seed_dir
 
@@ -86,17 +86,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
                 ),
                 default=None,
             ),
-            "baseline": {
-                k: baseline.get(k)
-                for k in (
-                    "momentum",
-                    "fell",
-                    "jumped",
-                    "zmp_margin_min",
-                    "foot_tilt_max_deg",
-                    "foot_slip_max_m",
-                )
-            },
+            "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
             "episodes": config.episodes,
             "seeds": list(config.seeds),
             "training_episodes_total": n_ep,

@@ -9,18 +9,21 @@ of ``hoapcom.train`` (e.g. ``balance.compensation.measured_zmp_gain=0.5``). One 
 reused (its episodes are bit-identical to fresh ones). docs/reproduction.md lists the grids.
 """
 
+import argparse
 import json
-import sys
 import time
 
-from hoapcom.config import load_run_config
+from hoapcom.config import add_config_arguments, load_run_config
 from sim.episode import PunchEnv, run_episode
 from sim.policies import parse_policy
 
-out_path, args = sys.argv[1], sys.argv[2:]
-overrides = [args[i + 1] for i, a in enumerate(args) if a == "--set"]
-specs = [a for i, a in enumerate(args) if a != "--set" and (i == 0 or args[i - 1] != "--set")]
-cfg = load_run_config(None, overrides)
+ap = argparse.ArgumentParser(prog="python tools/profile_search.py")
+ap.add_argument("out", help="JSON-lines file to append to")
+ap.add_argument("specs", nargs="+", metavar="SPEC", help="sim.policies.parse_policy specs")
+add_config_arguments(ap, "TOML for the sim / balance settings", "sim.ball_stiffness=2e4")
+args = ap.parse_args()
+out_path, specs, overrides = args.out, args.specs, args.overrides
+cfg = load_run_config(args.config, overrides)
 env = PunchEnv(cfg.sim, cfg.balance)
 with open(out_path, "a") as f:
     for spec in specs:
