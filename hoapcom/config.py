@@ -61,7 +61,7 @@ PAPER_SNAPSHOT_TIMES: tuple[float, ...] = (1.832, 2.868, 3.492, 3.705, 3.858)
 SECTIONS = ("run", "learner", "sim", "balance")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
 RESULT_SECTIONS = ("learner", "sim", "balance")
-RESULT_RUN_FIELDS = ("state_x_range_m",)
+RESULT_RUN_FIELDS = ("state_x_range_m", "init_from")
 
 
 class RunConfigError(ConfigError):
@@ -109,6 +109,10 @@ class RunConfig:
     converge_fraction: float = 0.95  # choose: episodes_to_converge = first episode at which the
     #   moving average has covered this fraction of its rise (see hoapcom.figures)
     snapshot_times: tuple[float, ...] = PAPER_SNAPSHOT_TIMES  # paper Fig. 6 [s]; () = no strip
+    init_from: str = ""  # choose: a run folder; each seed starts from the actor and critic
+    #   weights of its seed_N/checkpoint.npz there (a second learning phase with other learner
+    #   settings, e.g. a smaller sigma), counting its own episodes from 0; "" = from zero (paper).
+    #   A relative path is taken from the working directory.
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
@@ -152,6 +156,8 @@ class RunConfig:
         if not isinstance(times, list | tuple) or not all(_is_real(t) and t >= 0 for t in times):
             _fail("snapshot_times", times, "a list of times >= 0 [s] (empty: no snapshot strip)")
         object.__setattr__(self, "snapshot_times", tuple(float(t) for t in times))
+        if not isinstance(self.init_from, str):
+            _fail("init_from", self.init_from, 'a run folder path as a string ("" = from zero)')
         for name, cls in (
             ("learner", LearnerConfig),
             ("sim", SimConfig),

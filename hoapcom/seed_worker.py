@@ -48,6 +48,7 @@ from hoapcom.run_folder import (
     write_text_atomic,
 )
 from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
+from learn.config import BASIS_FIELDS
 
 
 @dataclass
@@ -78,8 +79,39 @@ class Job:
         return "baseline" if self.kind == "baseline" else f"seed_{self.seed}"
 
 
+def read_init_source(config: RunConfig, seed: int) -> SeedCheckpoint:
+    """The checkpoint ``run.init_from`` names for ``seed``, checked (CheckpointError if unusable).
+
+    Its learner must have the same basis and the same CoM-x scaling: the weights mean
+    something else under other features.
+    """
+    folder = Path(config.init_from)
+    path = checkpoint_path(folder, seed)
+    if not path.is_file():
+        what = "no such folder" if not folder.is_dir() else f"no {path.relative_to(folder)} there"
+        raise CheckpointError(
+            f"run.init_from = {config.init_from!r}: {what}. Give the folder of a finished "
+            f'training run that has seed {seed}, or run.init_from = "" to start from zero'
+        )
+    src = read_seed_checkpoint(path)
+    mine, theirs = config.learner.to_dict(), src.config.learner.to_dict()
+    diffs = [f"learner.{k}" for k in BASIS_FIELDS if mine[k] != theirs[k]]
+    if config.state_x_range_m != src.config.state_x_range_m:
+        diffs.append("run.state_x_range_m")
+    if diffs:
+        raise CheckpointError(
+            f"run.init_from: {path} was trained with other features ({', '.join(diffs)}); its "
+            "weights mean something else here. Use the source run's values for these fields"
+        )
+    return src
+
+
 def _new_learner(config: RunConfig, seed: int) -> ActorCritic:
-    return ActorCritic(config.learner, np.random.default_rng(seed))
+    learner = ActorCritic(config.learner, np.random.default_rng(seed))
+    if config.init_from:
+        src = read_init_source(config, seed)
+        learner.warm_start(src.learner_state["theta"], src.learner_state["w"])
+    return learner
 
 
 def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:

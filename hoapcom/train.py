@@ -25,6 +25,7 @@ Usage::
     python -m hoapcom.train --config my.toml --set learner.eta=0.1 --out runs/eta01
     python -m hoapcom.train --resume runs/try        # continue after Ctrl-C or a kill
     python -m hoapcom.train --resume runs/try --episodes 400 --seeds 0-4  # extend a run
+    python -m hoapcom.train --init-from runs/try --set learner.sigma=0.01 --out runs/phase2
 
 Resuming continues each seed from its checkpoint (learner parameters, random-generator state and
 the metrics so far) and gives bit for bit the result of an uninterrupted run: the simulator is
@@ -94,6 +95,7 @@ from hoapcom.seed_worker import (
     check_checkpoint,
     check_missing_checkpoint,
     final_eval_done,
+    read_init_source,
     run_job,
     worker_main,
 )
@@ -407,6 +409,10 @@ def run_training(
     with flock(out / ".lock", f"run folder {out}"):
         config = _prepare_folder(out, config, resume, resume_overrides)
         status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
+        if config.init_from:  # fail now, not in a worker after the others started
+            for s in config.seeds:
+                if status[s][0] == 0:
+                    read_init_source(config, s)
         write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
         jobs: list[Job] = []
 
@@ -491,6 +497,12 @@ def _parser() -> argparse.ArgumentParser:
         help="continue the run in DIR (or --out) from its checkpoints; --episodes/--seeds may "
         "extend it",
     )
+    p.add_argument(
+        "--init-from",
+        metavar="DIR",
+        help="start each seed from the weights of DIR/seed_N/checkpoint.npz, e.g. a second "
+        "phase with a smaller sigma (run.init_from)",
+    )
     add_config_arguments(p, "TOML file: [run] [learner] [sim] [balance]", "learner.eta=0.1")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
@@ -498,7 +510,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) -> RunConfig:
-    """--config and --set onto config (when base_given), then --episodes / --seeds."""
+    """--config and --set onto config (when base_given), then --episodes / --seeds / --init-from."""
     if base_given:
         config = load_run_config(args.config, args.overrides, base=config)
     changes: dict[str, Any] = {}
@@ -506,6 +518,8 @@ def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) ->
         changes["episodes"] = args.episodes
     if args.seeds is not None:
         changes["seeds"] = parse_seeds(args.seeds)
+    if args.init_from is not None:
+        changes["init_from"] = args.init_from
     if changes:
         try:
             config = config.replace(**changes)

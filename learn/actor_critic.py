@@ -288,6 +288,34 @@ class ActorCritic:
             "must return done=True at its last step"
         )
 
+    # ---------------------------------------------------------------- warm start
+    def warm_start(self, theta: np.ndarray, w: np.ndarray) -> None:
+        """Start from given actor and critic weights, e.g. another learner's after training.
+
+        For a second learning phase with other settings (a smaller sigma, another step size):
+        the weights are copied, the episode count stays 0 and the trace is empty. Only before
+        the first episode (LearnError otherwise); the weights must be finite, of shape
+        (n_features,) (StateError).
+        """
+        if self.episode != 0 or self._in_episode:
+            raise LearnError(
+                f"warm_start() after {self.episode} episodes: it sets the starting weights, "
+                "call it on a fresh learner"
+            )
+        n = self.basis.n_features
+        arrays = []
+        for name, value in (("theta", theta), ("w", w)):
+            arr = np.array(value, dtype=np.float64)  # copy
+            if arr.shape != (n,) or not np.isfinite(arr).all():
+                raise StateError(
+                    f"warm_start {name} must be a finite array of shape ({n},) (this learner's "
+                    f"basis), got shape {arr.shape}"
+                    + ("" if arr.shape != (n,) else " with non-finite entries")
+                )
+            arrays.append(arr)
+        self.policy.theta = arrays[0]
+        self._w = arrays[1]
+
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Learner state between episodes: config dict, theta, w (copies), episode, rng state."""

@@ -20,6 +20,20 @@ _INT = (int, np.integer)
 _REAL = (int, float, np.integer, np.floating)
 
 
+# The fields that define the features: weights trained under one value of these mean something
+# else under another (ActorCritic.warm_start from another run needs them equal).
+BASIS_FIELDS = (
+    "n_basis_x",
+    "n_basis_t",
+    "x_low",
+    "x_high",
+    "t_low",
+    "t_high",
+    "width_scale",
+    "normalized",
+)
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Hyper-parameters of the basis, the Gaussian policy and the actor-critic.

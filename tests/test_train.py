@@ -180,6 +180,28 @@ def test_evaluate_a_checkpoint_reproduces_the_final_evaluation(run_a: Path, tmp_
     assert (tmp_path / "ev" / "policy_map.png").is_file()
 
 
+def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_path: Path) -> None:
+    """A second phase (other sigma, step sizes ~0) starts from A's weights: same final policy."""
+    from hoapcom.seed_worker import _new_learner
+
+    phase2 = ("--set", "learner.sigma=0.01", "--set", "learner.eta=1e-12")
+    cfg = _short_config(f"run.init_from={json.dumps(str(run_a))}", "learner.sigma=0.01")
+    learner = _new_learner(cfg, 0)
+    a = _learner_state(run_a)
+    assert learner.episode == 0 and learner.config.sigma == 0.01
+    assert learner.theta.tobytes() == a["theta"].tobytes()
+    assert learner.w.tobytes() == a["w"].tobytes()
+    out = tmp_path / "B"
+    args = _cli_args(out, "--episodes", "1", "--seeds", "0", "--init-from", str(run_a), *phase2)
+    assert train.main([*args, "--set", "learner.alpha_v=1e-12"]) == 0
+    assert json.loads((out / "config.json").read_text())["run"]["init_from"] == str(run_a)
+    b = json.loads((out / "seed_0" / "final_eval.json").read_text())["outcome"]
+    ref = json.loads((run_a / "seed_0" / "final_eval.json").read_text())["outcome"]
+    assert b["momentum"] == pytest.approx(ref["momentum"], rel=1e-6)  # A's policy, not zero's
+    base = json.loads((run_a / "baseline.json").read_text())["outcome"]["momentum"]
+    assert abs(ref["momentum"] - base) > 1e-4  # A's policy is not the zero policy's outcome
+
+
 # ------------------------------------------------------------------------------ bad input
 def _main_err(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
     code = train.main(args)
@@ -218,6 +240,24 @@ def test_missing_run_or_checkpoint_is_a_clear_error(
     assert code == 3 and "checkpoint.npz is missing" in err and "shows 4 episodes" in err
     code, err = _main_err(_cli_args(run_a), capsys)  # a fresh run into an existing run folder
     assert code == 3 and "already holds a run" in err and "--resume" in err
+
+
+def test_init_from_a_missing_or_mismatched_source_is_a_clear_error(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    missing = tmp_path / "nowhere"
+    code, err = _main_err(_cli_args(tmp_path / "x", "--init-from", str(missing)), capsys)
+    assert code == 3 and "run.init_from" in err and "no such folder" in err
+    code, err = _main_err(
+        _cli_args(tmp_path / "y", "--init-from", str(run_a), "--seeds", "0,1"), capsys
+    )
+    assert code == 3 and "seed_1" in err and "seed 1" in err
+    code, err = _main_err(
+        _cli_args(tmp_path / "z", "--init-from", str(run_a), "--set", "learner.n_basis_x=5"),
+        capsys,
+    )
+    assert code == 3 and "learner.n_basis_x" in err and "other features" in err
+    assert not (tmp_path / "z" / "config.json").exists()  # refused before anything ran
 
 
 def test_corrupt_checkpoint_is_a_clear_error(run_a: Path, tmp_path: Path, capsys: Any) -> None:

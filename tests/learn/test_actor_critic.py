@@ -294,3 +294,37 @@ def test_env_that_never_ends_is_reported() -> None:
     ac = ActorCritic(SMALL, np.random.default_rng(18))
     with pytest.raises(LearnError, match="max_steps"):
         ac.run_episode(_NeverDone(), max_steps=5)
+
+
+# ------------------------------------------------------------------ warm start
+def test_warm_start_copies_another_learners_weights_and_starts_at_episode_0() -> None:
+    """A second phase with a smaller sigma starts where the first one ended, and learns on."""
+    cfg = LearnerConfig(n_basis_x=5, n_basis_t=5, sigma=0.05, eta=10.0, alpha_v=0.5)
+    first = ActorCritic(cfg, np.random.default_rng(1))
+    env = ContextBandit()
+    for _ in range(300):
+        first.run_episode(env)
+    second = ActorCritic(
+        LearnerConfig(**{**cfg.to_dict(), "sigma": 0.02}), np.random.default_rng(2)
+    )
+    second.warm_start(first.theta, first.w)
+    assert second.episode == 0 and not second.trace.any()
+    np.testing.assert_array_equal(second.theta, first.theta)
+    np.testing.assert_array_equal(second.w, first.w)
+    theta0 = second.theta.copy()
+    second.run_episode(env)  # its own updates: the first learner's arrays are not shared
+    assert not np.array_equal(second.theta, theta0)
+    np.testing.assert_array_equal(first.theta, theta0)
+
+
+def test_warm_start_refuses_bad_weights_and_a_used_learner() -> None:
+    ac = ActorCritic(SMALL, np.random.default_rng(0))
+    n = ac.basis.n_features
+    with pytest.raises(StateError, match=rf"shape \({n},\)"):
+        ac.warm_start(np.zeros(n + 1), np.zeros(n))
+    with pytest.raises(StateError, match="non-finite"):
+        ac.warm_start(np.zeros(n), np.full(n, np.nan))
+    assert not ac.theta.any() and not ac.w.any()  # nothing committed
+    ac.run_episode(ContextBandit())
+    with pytest.raises(LearnError, match="fresh learner"):
+        ac.warm_start(np.zeros(n), np.zeros(n))
