@@ -307,6 +307,10 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
             learned[int(d["seed"])] = float(d["outcome"]["momentum"])
     if (run / "metrics.csv").is_file():
         rows = read_metrics(run / "metrics.csv")
+        # markers only for the seeds whose curves are drawn: a seed folder left from an earlier
+        # sitting (not in metrics.csv) was evaluated at another episode
+        curve_seeds = {int(r["seed"]) for r in rows}
+        learned = {s: m for s, m in learned.items() if s in curve_seeds}
         if rows:
             written.append(
                 plot_learning_curve(

@@ -302,6 +302,29 @@ def test_figures_rebuild_from_the_run_folder(run_a: Path, tmp_path: Path) -> Non
     assert figures.main([str(tmp_path / "nothing")]) == 2
 
 
+def test_learning_curve_marks_only_the_seeds_it_draws(
+    run_a: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A seed folder from an earlier sitting (not in metrics.csv) gets no end-of-curve marker."""
+    from hoapcom import figures
+
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    (run / "seed_7").mkdir()
+    old = {"seed": 7, "episode": 1, "outcome": {"momentum": 0.5}}
+    (run / "seed_7" / "final_eval.json").write_text(json.dumps(old))
+    seen: dict[str, Any] = {}
+
+    def record(rows: Any, path: Path, **kw: Any) -> Path:
+        seen.update(kw)
+        return Path(path)
+
+    monkeypatch.setattr(figures, "plot_learning_curve", record)
+    figures.make_run_figures(run)
+    final = json.loads((run / "seed_0" / "final_eval.json").read_text())["outcome"]["momentum"]
+    assert seen["learned"] == {0: final}
+
+
 def test_moving_average_and_episodes_to_converge() -> None:
     from hoapcom.figures import episodes_to_converge, moving_average
 
