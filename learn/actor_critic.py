@@ -302,17 +302,10 @@ class ActorCritic:
                 f"warm_start() after {self.episode} episodes: it sets the starting weights, "
                 "call it on a fresh learner"
             )
-        n = self.basis.n_features
-        arrays = []
-        for name, value in (("theta", theta), ("w", w)):
-            arr = np.array(value, dtype=np.float64)  # copy
-            if arr.shape != (n,) or not np.isfinite(arr).all():
-                raise StateError(
-                    f"warm_start {name} must be a finite array of shape ({n},) (this learner's "
-                    f"basis), got shape {arr.shape}"
-                    + ("" if arr.shape != (n,) else " with non-finite entries")
-                )
-            arrays.append(arr)
+        arrays = [
+            self._weights(f"warm_start {name}", v, StateError)
+            for name, v in (("theta", theta), ("w", w))
+        ]
         self.policy.theta = arrays[0]
         self._w = arrays[1]
 
@@ -358,15 +351,9 @@ class ActorCritic:
                 "with ActorCritic.from_state_dict(d) or LearnerConfig.from_dict(d['config'])"
             )
         n = self.basis.n_features
-        arrays = {}
-        for key in ("theta", "w"):
-            arr = np.asarray(d.get(key))
-            if arr.shape != (n,) or arr.dtype.kind != "f" or not np.isfinite(arr).all():
-                raise CheckpointError(
-                    f"checkpoint '{key}' must be a finite float array of shape ({n},), got "
-                    f"{arr.dtype} {arr.shape}"
-                )
-            arrays[key] = np.array(arr, dtype=np.float64)
+        arrays = {
+            k: self._weights(f"checkpoint '{k}'", d.get(k), CheckpointError) for k in ("theta", "w")
+        }
         episode = d.get("episode")
         if isinstance(episode, bool) or not isinstance(episode, int) or episode < 0:
             raise CheckpointError(f"checkpoint 'episode' must be an int >= 0, got {episode!r}")
@@ -396,6 +383,18 @@ class ActorCritic:
         return learner
 
     # ---------------------------------------------------------------- helpers
+    def _weights(self, what: str, value: Any, error: type[Exception]) -> np.ndarray:
+        """A copy of ``value`` as float64 weights for this basis, or ``error`` naming ``what``."""
+        n = self.basis.n_features
+        arr = np.asarray(value)
+        if arr.shape != (n,) or arr.dtype.kind != "f" or not np.isfinite(arr).all():
+            bad = "" if arr.shape != (n,) or arr.dtype.kind != "f" else " with non-finite entries"
+            raise error(
+                f"{what} must be a finite float array of shape ({n},) (this learner's basis), "
+                f"got {arr.dtype} {arr.shape}{bad}"
+            )
+        return np.array(arr, dtype=np.float64)
+
     def _check_state(self, state: np.ndarray, what: str) -> np.ndarray:
         s = np.asarray(state, dtype=float)
         if s.shape != (2,):
