@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import pytest
@@ -19,3 +20,15 @@ def test_doc_snippets_run(doc: str) -> None:
     assert blocks, f"no python snippet in {doc}"
     for code in blocks:
         exec(compile(code, doc, "exec"), {})
+
+
+@pytest.mark.parametrize("run", ["repro", "phase2", "phase3"])
+def test_reproduction_report_quotes_committed_summary(run: str) -> None:
+    """docs/reproduction.md states the learned momentum and ratio that summary.json holds."""
+    summary = json.loads((REPO / "docs" / "results" / run / "summary.json").read_text())
+    report = (REPO / "docs" / "reproduction.md").read_text()
+    mean, std = summary["learned_momentum_mean"], summary["learned_momentum_std"]
+    quoted = f"{mean:.4f} +- {std:.4f}"
+    assert quoted in report, f"docs/reproduction.md does not quote {run}'s result {quoted}"
+    ratio = f"{summary['ratio']:.2f}x"
+    assert ratio in report, f"docs/reproduction.md does not quote {run}'s ratio {ratio}"

@@ -153,6 +153,19 @@ def test_interrupted_then_resumed_equals_uninterrupted(run_a: Path, tmp_path: Pa
     assert summary["sittings"] == 2
 
 
+def test_periodic_evaluation_does_not_change_the_learning(run_a: Path, tmp_path: Path) -> None:
+    """run.eval_every adds deterministic episodes to evals.csv and leaves training bit-identical."""
+    out = tmp_path / "E"
+    train.run_training(_short_config("run.eval_every=2"), out, progress=False, evaluate=False)
+    _assert_same_learner(_learner_state(out), _learner_state(run_a))
+    assert _rows(out / "metrics.csv") == _rows(run_a / "metrics.csv")
+    evals = _rows(out / "seed_0" / "evals.csv", drop=())
+    assert [(r["seed"], r["episode"]) for r in evals] == [("0", "2"), ("0", "4")]
+    # the last one is the policy the final evaluation plays, deterministically
+    final = json.loads((run_a / "seed_0" / "final_eval.json").read_text())["outcome"]
+    assert float(evals[-1]["momentum"]) == final["momentum"]
+
+
 def test_two_workers_match_the_in_process_run(run_a: Path, tmp_path: Path) -> None:
     out = tmp_path / "W"
     cfg = _short_config("run.seeds=[0, 1]", "run.episodes=2")
