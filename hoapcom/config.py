@@ -222,7 +222,9 @@ class RunConfig:
         c = self.learner
         return (
             f"{self.episodes} episodes x seeds {list(self.seeds)}; "
-            f"{'actor-critic' if c.use_critic else 'GPOMDP'} sigma={c.sigma} beta={c.beta} "
+            f"{'actor-critic' if c.use_critic else 'GPOMDP'} sigma={c.sigma}"
+            f"{f'->{c.sigma_final} over {c.sigma_decay_episodes}' if c.sigma_final else ''} "
+            f"beta={c.beta} "
             f"alpha_v={c.alpha_v} eta={c.eta}; episode {self.sim.episode_length} s"
         )
 

@@ -14,6 +14,7 @@ from learn.errors import (
     LearnError,
     StateError,
 )
+from learn.fit import fit_weights
 from learn.interface import EpisodeStats, EpisodicEnv
 from learn.policy import GaussianPolicy
 
@@ -30,6 +31,7 @@ __all__ = [
     "LearnError",
     "LearnerConfig",
     "StateError",
+    "fit_weights",
     "load_checkpoint",
     "rng_from_state",
     "rng_state",

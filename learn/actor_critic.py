@@ -5,7 +5,8 @@ Per transition ``(x, a, r, x')`` with features ``phi = phi(x)``, ``phi' = phi(x'
 - critic ``V(x) = w^T phi``; TD(0) error ``delta = r + beta V(x') - V(x)``, ``V(x') = 0`` after
   the last step; ``w += alpha_v delta phi``;
 - actor trace ``D = beta D + (a - mu) / sigma^2 phi`` (``D = 0`` at the start of each episode),
-  ``theta += alpha_theta delta D`` with ``alpha_theta = eta sigma^2``.
+  ``theta += alpha_theta delta D`` with ``alpha_theta = eta sigma^2`` (with a sigma decay,
+  ``LearnerConfig.sigma_final``: sigma_k and ``alpha_theta = eta sigma sigma_k`` per episode k).
 
 With ``use_critic=False`` the critic is off (``V = 0``, ``delta = r``): GPOMDP/OLPOMDP
 (Baxter & Bartlett 2001). The trace is updated before the actor step, so the action just taken
@@ -23,7 +24,7 @@ import numpy as np
 from learn.basis import GaussianBasis
 from learn.checkpoint import rng_from_state, rng_state
 from learn.config import LearnerConfig
-from learn.errors import CheckpointError, LearnError, StateError, divergence
+from learn.errors import CheckpointError, LearnConfigError, LearnError, StateError, divergence
 from learn.interface import EpisodeStats, EpisodicEnv
 from learn.policy import GaussianPolicy
 
@@ -109,7 +110,11 @@ class ActorCritic:
 
     # ---------------------------------------------------------------- stepping
     def begin_episode(self) -> None:
-        """Start an episode: reset the trace D to 0 (discards any unfinished episode)."""
+        """Start an episode: reset the trace D to 0 (discards any unfinished episode).
+
+        Sets the episode's exploration std (``config.sigma_at(episode)``).
+        """
+        self.policy.sigma = self.config.sigma_at(self.episode)
         self._trace[:] = 0.0
         self._in_episode = True
         self._pending = False
@@ -203,9 +208,10 @@ class ActorCritic:
                 delta = reward
             if not math.isfinite(delta):
                 raise divergence("TD error delta", episode=ep, step=st, detail=f"delta = {delta}")
-            coeff = (self._a - self._mu) / (cfg.sigma * cfg.sigma)
+            sigma = self.policy.sigma
+            coeff = (self._a - self._mu) / (sigma * sigma)
             trace = cfg.beta * self._trace + coeff * phi
-            theta = self.policy._theta + (cfg.alpha_theta * delta) * trace
+            theta = self.policy._theta + (cfg.alpha_theta_at(ep) * delta) * trace
             w = self._w + (cfg.alpha_v * delta) * phi if cfg.use_critic else self._w
         for name, arr in (("eligibility trace D", trace), ("actor weights theta", theta)):
             if not np.isfinite(arr).all():
@@ -340,6 +346,13 @@ class ActorCritic:
             )
         mine = self.config.to_dict()
         theirs = d.get("config")
+        if isinstance(theirs, dict):
+            # Fields added since the checkpoint was written take their defaults (which keep the
+            # old behaviour, e.g. sigma_final = 0: no decay), so old checkpoints stay readable.
+            try:
+                theirs = LearnerConfig.from_dict(theirs).to_dict()
+            except LearnConfigError:
+                pass  # unknown keys or bad values: reported as a difference below
         if not isinstance(theirs, dict) or theirs != mine:
             diff = (
                 sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
@@ -413,6 +426,7 @@ class ActorCritic:
         c = self.config
         kind = "actor-critic" if c.use_critic else "GPOMDP (no critic)"
         return (
-            f"ActorCritic({kind}, basis={self.basis.shape}, sigma={c.sigma}, beta={c.beta}, "
+            f"ActorCritic({kind}, basis={self.basis.shape}, sigma={c.sigma_at(self.episode)}, "
+            f"beta={c.beta}, "
             f"alpha_v={c.alpha_v}, alpha_theta={c.alpha_theta:.3g}, episode={self.episode})"
         )

@@ -53,6 +53,11 @@ class LearnerConfig:
     normalized: bool = True  # METHOD.md suggestion (choose): features sum to 1
     # --- policy (paper eq. 25) ---
     sigma: float = 0.02  # METHOD.md "choose", about 0.02 [m/s]: exploration std
+    sigma_final: float = 0.0  # choose: 0 = sigma fixed (paper). > 0: sigma decays geometrically
+    #   from sigma to sigma_final over sigma_decay_episodes episodes, then stays (sigma_at), and
+    #   alpha_theta = eta sigma sigma_k keeps the mean's step eta sigma delta per unit of trace
+    #   (what the phase-2/3 runs did by hand: half sigma, twice eta)
+    sigma_decay_episodes: int = 3000  # choose: episodes of the decay (with sigma_final > 0)
     action_low: float = -0.3  # choose: clip of the executed action [m/s]
     action_high: float = 0.3  # choose: clip of the executed action [m/s]
     initial_mean: float = 0.0  # choose: mu everywhere at start [m/s] (CoM held still = baseline)
@@ -68,7 +73,7 @@ class LearnerConfig:
             value = getattr(self, f.name)
             if f.type in ("int", int):
                 if isinstance(value, bool) or not isinstance(value, _INT):
-                    _fail(f.name, value, "an integer >= 2")
+                    _fail(f.name, value, "an integer")
                 object.__setattr__(self, f.name, int(value))
             elif f.type in ("float", float):
                 if isinstance(value, bool) or not isinstance(value, _REAL):
@@ -94,6 +99,14 @@ class LearnerConfig:
         for name in ("width_scale", "sigma", "alpha_v", "eta"):
             if not getattr(self, name) > 0.0:
                 _fail(name, getattr(self, name), "a finite number > 0")
+        if not 0.0 <= self.sigma_final <= self.sigma:
+            _fail(
+                "sigma_final",
+                self.sigma_final,
+                f"0 (off) or 0 < sigma_final <= sigma = {self.sigma}",
+            )
+        if self.sigma_decay_episodes < 1:
+            _fail("sigma_decay_episodes", self.sigma_decay_episodes, "an integer >= 1 (episodes)")
         if not 0.0 <= self.beta < 1.0:
             _fail("beta", self.beta, "0 <= beta < 1")
         if not self.action_low <= self.initial_mean <= self.action_high:
@@ -107,8 +120,29 @@ class LearnerConfig:
 
     @property
     def alpha_theta(self) -> float:
-        """Actor step size alpha_theta = eta * sigma**2 [(m/s)^2 per unit of eta]."""
+        """Actor step size alpha_theta = eta * sigma**2 [(m/s)^2 per unit of eta] (at sigma)."""
         return self.eta * self.sigma**2
+
+    def sigma_at(self, episode: int) -> float:
+        """Exploration std [m/s] in episode ``episode`` (0-based) of this learner.
+
+        ``sigma`` when ``sigma_final`` is 0; otherwise ``sigma (sigma_final / sigma)^f`` with
+        ``f = min(episode / sigma_decay_episodes, 1)``: a geometric decay, then constant.
+        """
+        if self.sigma_final == 0.0:
+            return self.sigma
+        f = min(episode / self.sigma_decay_episodes, 1.0)
+        return self.sigma * (self.sigma_final / self.sigma) ** f
+
+    def alpha_theta_at(self, episode: int) -> float:
+        """Actor step size in episode ``episode``: ``eta sigma sigma_at(episode)``.
+
+        Equals :attr:`alpha_theta` without a decay. With one, the step of the mean per unit of
+        TD error and trace, ``alpha_theta (a - mu) / sigma_k^2 ~ eta sigma``, stays constant.
+        """
+        if self.sigma_final == 0.0:
+            return self.alpha_theta  # the paper's path, bit for bit
+        return self.eta * self.sigma * self.sigma_at(episode)
 
     def to_dict(self) -> dict[str, Any]:
         """Return the fields as a plain, JSON-serialisable dict."""

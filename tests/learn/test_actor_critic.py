@@ -12,6 +12,7 @@ from learn import (
     ActorCritic,
     DivergenceError,
     EpisodicEnv,
+    LearnConfigError,
     LearnerConfig,
     LearnError,
     StateError,
@@ -328,3 +329,72 @@ def test_warm_start_refuses_bad_weights_and_a_used_learner() -> None:
     ac.run_episode(ContextBandit())
     with pytest.raises(LearnError, match="fresh learner"):
         ac.warm_start(np.zeros(n), np.zeros(n))
+
+
+# ------------------------------------------------------------------ sigma decay
+DECAY = SMALL.replace(sigma_final=0.025, sigma_decay_episodes=4)
+
+
+def test_sigma_decay_schedule_closed_form() -> None:
+    c = DECAY
+    assert c.sigma_at(0) == c.sigma
+    assert c.sigma_at(2) == pytest.approx(math.sqrt(c.sigma * c.sigma_final), rel=1e-14)
+    assert c.sigma_at(4) == pytest.approx(c.sigma_final, rel=1e-14)
+    assert c.sigma_at(400) == c.sigma_at(4)  # constant after the decay
+    # The mean's step per unit of TD error and score stays eta * sigma (phase-2/3 by hand).
+    for k in (0, 1, 3, 9):
+        assert c.alpha_theta_at(k) / c.sigma_at(k) == pytest.approx(c.eta * c.sigma, rel=1e-14)
+    # Without a decay: the paper's fixed sigma and alpha_theta, bit for bit.
+    assert SMALL.sigma_at(10_000) == SMALL.sigma
+    assert SMALL.alpha_theta_at(10_000) == SMALL.alpha_theta
+
+
+def test_decayed_episode_follows_method_section_6_with_sigma_k() -> None:
+    ac = ActorCritic(DECAY, np.random.default_rng(8))
+    k = 3
+    ac.load_state_dict({**ac.state_dict(), "theta": np.linspace(0, 0.2, 12), "episode": k})
+    s_k, alpha_k = DECAY.sigma_at(k), DECAY.alpha_theta_at(k)
+    assert s_k < DECAY.sigma
+    x0, x1 = np.array([-0.7, 1.0]), np.array([-0.6, 1.5])
+    phi0, theta = ac.basis(x0), ac.theta.copy()
+    ac.begin_episode()
+    a0 = ac.act(x0)
+    mu0 = float(theta @ phi0)
+    assert a0 == pytest.approx(mu0 + s_k * np.random.default_rng(8).standard_normal(), rel=1e-14)
+    delta = ac.observe(0.5, x1, done=True)
+    np.testing.assert_allclose(ac.trace, (a0 - mu0) / s_k**2 * phi0, rtol=1e-13)
+    np.testing.assert_allclose(
+        ac.theta, theta + alpha_k * delta * (a0 - mu0) / s_k**2 * phi0, rtol=1e-13
+    )
+
+
+def test_decay_resumes_bit_identically_from_a_state_dict() -> None:
+    env = LinearQuadraticEnv()
+    cfg = DECAY.replace(n_basis_t=8, sigma_decay_episodes=60)
+    whole = ActorCritic(cfg, np.random.default_rng(5))
+    for _ in range(100):
+        whole.run_episode(env)
+    first = ActorCritic(cfg, np.random.default_rng(5))
+    for _ in range(37):  # stop inside the decay
+        first.run_episode(env)
+    resumed = ActorCritic.from_state_dict(first.state_dict())
+    for _ in range(63):
+        resumed.run_episode(env)
+    np.testing.assert_array_equal(resumed.theta, whole.theta)
+    np.testing.assert_array_equal(resumed.w, whole.w)
+    assert not np.array_equal(whole.theta, _train(5, 100).theta)  # the decay changed something
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"sigma_final": 0.2}, "sigma_final"),  # above sigma = 0.1
+        ({"sigma_final": -0.01}, "sigma_final"),
+        ({"sigma_final": 0.05, "sigma_decay_episodes": 0}, "sigma_decay_episodes"),
+        ({"sigma_decay_episodes": 2.5}, "sigma_decay_episodes"),
+    ],
+)
+def test_bad_decay_settings_name_the_field(changes: dict[str, Any], field: str) -> None:
+    with pytest.raises(LearnConfigError, match=field) as err:
+        SMALL.replace(**changes)
+    assert err.value.field == field

@@ -196,3 +196,17 @@ def test_state_dict_mid_episode_is_refused() -> None:
     ac.begin_episode()
     with pytest.raises(LearnError, match="between episodes"):
         ac.state_dict()
+
+
+def test_a_checkpoint_written_before_a_field_existed_still_loads() -> None:
+    # Checkpoints of earlier versions lack later LearnerConfig fields (e.g. sigma_final); their
+    # defaults keep the old behaviour, so the state dict must still load into the same config.
+    from learn import ActorCritic, LearnerConfig
+
+    ac = ActorCritic(LearnerConfig(n_basis_x=3, n_basis_t=3), np.random.default_rng(0))
+    d = ac.state_dict()
+    for new_field in ("sigma_final", "sigma_decay_episodes"):
+        del d["config"][new_field]
+    back = ActorCritic.from_state_dict(d)
+    assert back.config == ac.config
+    ActorCritic(ac.config).load_state_dict(d)  # and into a learner built from today's config
