@@ -461,3 +461,16 @@ def test_ten_full_length_episodes_are_bit_identical_across_two_runs(tmp_path: Pa
     rows = _rows(tmp_path / "a" / "metrics.csv")
     assert len(rows) == 10 and rows == _rows(tmp_path / "b" / "metrics.csv")
     assert any(float(r["return"]) != 0.0 for r in rows)
+
+
+def test_paper_defaults_reproduce_the_committed_reproduction(tmp_path: Path) -> None:
+    """Regression: seed 0 under the defaults replays the first episodes of docs/results/repro.
+
+    Any change to the sim, the stack or the learner that alters the paper's path (even in the
+    last bit) shows here; a deliberate one must re-run the reproduction.
+    """
+    n = 3
+    cfg = load_run_config(None, [f"run.episodes={n}", "run.seeds=[0]", "run.snapshot_times=[]"])
+    train.run_training(cfg, tmp_path / "a", progress=False, evaluate=False)
+    committed = _rows(REPO / "docs" / "results" / "repro" / "seed_0" / "metrics.csv")[:n]
+    assert _rows(tmp_path / "a" / "metrics.csv") == committed
