@@ -19,12 +19,12 @@ from .conftest import REPO
 SPEC = "constant:0.03@3.5-3.8"
 
 
-@pytest.fixture(scope="module")
-def fit_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("fit")
+@pytest.fixture(scope="module", params=["box", "trajectory"])
+def fit_dir(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp(f"fit_{request.param}")
     subprocess.run(
         [sys.executable, "tools/fit_profile.py", str(out), SPEC, "--rounds", "1", "--seeds", "0"]
-        + ["--set", "learner.width_scale=0.5"],
+        + ["--fit", request.param, "--set", "learner.width_scale=0.5", "--max-tilt", "90"],
         cwd=REPO,
         check=True,
         capture_output=True,
@@ -41,6 +41,7 @@ def test_the_checkpoint_replays_the_fitted_round(fit_dir: Path) -> None:
     assert ck.episode == 0 and ck.payload["metrics"]["rows"] == []
     assert ck.config.learner.width_scale == 0.5
     assert ck.payload["fitted_profile"]["spec"] == SPEC
+    mode = ck.payload["fitted_profile"]["fit"]
     # Played again through the evaluation path (read checkpoint -> learner -> policy).
     env = build_env(ck.config)
     try:
@@ -50,9 +51,15 @@ def test_the_checkpoint_replays_the_fitted_round(fit_dir: Path) -> None:
         env.close()
     assert fitted.momentum == pytest.approx(rounds[1]["momentum"], rel=1e-9)
     assert profile.momentum == pytest.approx(rounds[0]["momentum"], rel=1e-9)
-    # The fit is close to the profile: a 3 cm/s step fitted by a smooth basis loses some
-    # speed at the edges, but not its character (the punch still gains over holding).
-    assert 0.5 * profile.momentum < fitted.momentum < 1.5 * profile.momentum
+    if mode == "box":
+        # Fitted on the whole box, the policy depends on t alone (up to the ridge's pull).
+        learner = ck.learner()
+        for t in np.arange(0.0, 4.5, 0.05):
+            mu = [learner.mean_action(np.array([x, t])) for x in np.linspace(-1.0, 0.0, 21)]
+            assert max(mu) - min(mu) < 1e-3  # m/s, against the profile's 0.03
+        # A 3 cm/s step fitted by a smooth basis loses some speed at the edges, but not its
+        # character (the punch still gains over holding).
+        assert 0.5 * profile.momentum < fitted.momentum < 1.5 * profile.momentum
     assert np.isfinite(ck.learner_state["theta"]).all()
 
 

@@ -1,15 +1,15 @@
-"""Fit the learner's policy mean to a CoM-velocity profile: what can the 10 x 10 basis represent?
+"""Fit the learner's policy mean to a CoM-velocity profile: what can a basis represent?
 
-Usage: python tools/fit_profile.py OUT_DIR SPEC [--template RUN] [--seeds 0-4] [--rounds N]
-       [--ridge R] [--set learner.width_scale=0.5 ...]
+Usage: python tools/fit_profile.py OUT_DIR SPEC [--fit box|trajectory] [--rounds N] [--ridge R]
+       [--max-tilt DEG] [--template RUN] [--seeds 0-4] [--set learner.n_basis_t=20 ...]
 
 SPEC is a ``sim.policies.parse_policy`` spec that depends on time only (``constant:V@T0-T1``
 windows; 0 m/s outside them, as the learner has no "hold"). Two ways to fit theta by least
 squares (``learn.fit_weights``) to the profile's velocity:
 
 - ``--fit box`` (default): at every decision time (every ``sim.learning_dt``) on an even grid of
-  CoM x over the whole state box. The weights come out independent of x: this is the best the
-  time axis of the basis can do with the profile, and the fitted policy is again open loop.
+  CoM x over the whole state box. The fitted mean comes out independent of x (up to the ridge):
+  this is the best the time axis of the basis can do with the profile, played open loop.
 - ``--fit trajectory``: only at the states a closed loop visits (DAgger). Round 0 plays the
   profile and records its states; each round fits to all states recorded so far, plays the
   fitted deterministic policy and adds the states *it* visits. The fit may use the x axis, but
