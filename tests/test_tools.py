@@ -74,3 +74,32 @@ def test_a_profile_that_always_falls_writes_no_checkpoint(tmp_path: Path) -> Non
     assert res.returncode != 0
     assert "no checkpoint written" in res.stderr
     assert not (tmp_path / "seed_0").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--template", "no/such/run"], "no/such/run"),
+        (["--seeds", "x"], "seeds"),
+        (["--set", "learner.width_scale=-1"], "width_scale"),
+    ],
+)
+def test_bad_input_is_a_clear_error(tmp_path: Path, args: list[str], message: str) -> None:
+    res = subprocess.run(
+        [sys.executable, "tools/fit_profile.py", str(tmp_path / "out"), SPEC, *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert message in res.stderr
+
+
+def test_a_bad_profile_spec_is_a_clear_error(tmp_path: Path) -> None:
+    res = subprocess.run(
+        [sys.executable, "tools/fit_profile.py", str(tmp_path), "constant:0.03@3.8-3.5"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "t_on < t_off" in res.stderr

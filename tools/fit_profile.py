@@ -25,7 +25,7 @@ docs/reproduction.md) are written as ``OUT_DIR/seed_N/checkpoint.npz`` for each 
 template run's checkpoint of that seed (default ``docs/results/repro``: same features, same
 scaling, its critic weights) with theta replaced. ``--init-from OUT_DIR`` of ``hoapcom.train``
 starts learning from it, and ``python -m hoapcom.evaluate --policy OUT_DIR/seed_0/checkpoint.npz``
-plays it. One JSON line per round goes to ``OUT_DIR/rounds.jsonl``.
+plays it. One JSON line per round is appended to ``OUT_DIR/rounds.jsonl``.
 
 ``--set SECTION.FIELD=VALUE`` changes the template's configuration, e.g. the basis
 (``learner.width_scale``, ``learner.n_basis_t``): the checkpoints then record the changed
@@ -41,12 +41,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hoapcom.config import load_run_config, parse_seeds
+from hoapcom.config import USER_ERRORS, load_run_config, parse_seeds
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
 from hoapcom.run_folder import checkpoint_path
-from learn import ActorCritic, GaussianBasis, fit_weights, save_checkpoint
+from learn import ActorCritic, CheckpointError, GaussianBasis, fit_weights, save_checkpoint
 from learn.config import BASIS_FIELDS
 from sim.episode import run_episode
+from sim.errors import PolicyError
 from sim.policies import parse_policy
 
 ap = argparse.ArgumentParser(prog="python tools/fit_profile.py")
@@ -71,15 +72,19 @@ ap.add_argument(
 args = ap.parse_args()
 if args.rounds < 1:
     ap.error(f"--rounds {args.rounds}: give at least 1")
-seeds = parse_seeds(args.seeds)
-templates = {s: read_seed_checkpoint(checkpoint_path(args.template, s)) for s in seeds}
-cfg = load_run_config(None, args.overrides, base=templates[seeds[0]].config)
+BAD_INPUT: tuple[type[Exception], ...] = (*USER_ERRORS, CheckpointError, PolicyError)
+try:
+    seeds = parse_seeds(args.seeds)
+    templates = {s: read_seed_checkpoint(checkpoint_path(args.template, s)) for s in seeds}
+    cfg = load_run_config(None, args.overrides, base=templates[seeds[0]].config)
+    profile = parse_policy(args.spec)
+except BAD_INPUT as exc:  # bad input: say what, without a traceback
+    ap.error(str(exc))
 same_basis = all(
     getattr(cfg.learner, k) == getattr(templates[seeds[0]].config.learner, k) for k in BASIS_FIELDS
 )
 scaler = make_scaler(cfg)
 basis = GaussianBasis.from_config(cfg.learner)
-profile = parse_policy(args.spec)
 
 
 def label(t: float) -> float:
