@@ -66,6 +66,7 @@ class ActorCritic:
         self._mu = 0.0
         self._a = 0.0
         self.last_delta = math.nan  # TD error of the last observed transition
+        self._alpha_theta = config.alpha_theta  # this episode's actor step (begin_episode)
 
     # ---------------------------------------------------------------- read-only views
     @property
@@ -115,6 +116,7 @@ class ActorCritic:
         Sets the episode's exploration std (``config.sigma_at(episode)``).
         """
         self.policy.sigma = self.config.sigma_at(self.episode)
+        self._alpha_theta = self.config.alpha_theta_at(self.episode)
         self._trace[:] = 0.0
         self._in_episode = True
         self._pending = False
@@ -211,7 +213,7 @@ class ActorCritic:
             sigma = self.policy.sigma
             coeff = (self._a - self._mu) / (sigma * sigma)
             trace = cfg.beta * self._trace + coeff * phi
-            theta = self.policy._theta + (cfg.alpha_theta_at(ep) * delta) * trace
+            theta = self.policy._theta + (self._alpha_theta * delta) * trace
             w = self._w + (cfg.alpha_v * delta) * phi if cfg.use_critic else self._w
         for name, arr in (("eligibility trace D", trace), ("actor weights theta", theta)):
             if not np.isfinite(arr).all():
@@ -428,5 +430,6 @@ class ActorCritic:
         return (
             f"ActorCritic({kind}, basis={self.basis.shape}, sigma={c.sigma_at(self.episode)}, "
             f"beta={c.beta}, "
-            f"alpha_v={c.alpha_v}, alpha_theta={c.alpha_theta:.3g}, episode={self.episode})"
+            f"alpha_v={c.alpha_v}, alpha_theta={c.alpha_theta_at(self.episode):.3g}, "
+            f"episode={self.episode})"
         )

@@ -27,10 +27,10 @@ scaling, its critic weights) with theta replaced. ``--init-from OUT_DIR`` of ``h
 starts learning from it, and ``python -m hoapcom.evaluate --policy OUT_DIR/seed_0/checkpoint.npz``
 plays it. One JSON line per round is appended to ``OUT_DIR/rounds.jsonl``.
 
-``--set SECTION.FIELD=VALUE`` changes the template's configuration, e.g. the basis
-(``learner.width_scale``, ``learner.n_basis_t``): the checkpoints then record the changed
-configuration, with the critic weights set to 0 if the basis changed (train with the same
-``--set`` values to start from them).
+``--set SECTION.FIELD=VALUE`` (and ``--config FILE``) change the template's configuration,
+e.g. the basis (``learner.width_scale``, ``learner.n_basis_t``): the checkpoints then record
+the changed configuration, with the critic weights set to 0 if the basis changed (train with
+the same ``--set`` values to start from them).
 """
 
 import argparse
@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoapcom.config import USER_ERRORS, load_run_config, parse_seeds
+from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config, parse_seeds
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
 from hoapcom.run_folder import checkpoint_path
 from learn import ActorCritic, CheckpointError, GaussianBasis, fit_weights, save_checkpoint
@@ -61,13 +61,8 @@ ap.add_argument("--ridge", type=float, default=1e-4, help="ridge of the fit (def
 ap.add_argument(
     "--max-tilt", type=float, default=2.0, metavar="DEG", help="foot-tilt limit of the best round"
 )
-ap.add_argument(
-    "--set",
-    dest="overrides",
-    action="append",
-    default=[],
-    metavar="SECTION.FIELD=VALUE",
-    help="change the template's configuration, e.g. --set learner.width_scale=0.5",
+add_config_arguments(
+    ap, "TOML applied on top of the template's configuration", "learner.n_basis_t=20"
 )
 args = ap.parse_args()
 if args.rounds < 1:
@@ -76,7 +71,7 @@ BAD_INPUT: tuple[type[Exception], ...] = (*USER_ERRORS, CheckpointError, PolicyE
 try:
     seeds = parse_seeds(args.seeds)
     templates = {s: read_seed_checkpoint(checkpoint_path(args.template, s)) for s in seeds}
-    cfg = load_run_config(None, args.overrides, base=templates[seeds[0]].config)
+    cfg = load_run_config(args.config, args.overrides, base=templates[seeds[0]].config)
     profile = parse_policy(args.spec)
 except BAD_INPUT as exc:  # bad input: say what, without a traceback
     ap.error(str(exc))
