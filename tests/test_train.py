@@ -153,6 +153,31 @@ def test_interrupted_then_resumed_equals_uninterrupted(run_a: Path, tmp_path: Pa
     assert summary["sittings"] == 2
 
 
+def test_resume_inside_a_sigma_decay_equals_the_uninterrupted_run(
+    run_a: Path, tmp_path: Path
+) -> None:
+    """The decay's episode counter survives the checkpoint: sigma_k and alpha_theta_k go on."""
+    decay = ("learner.sigma_final=0.005", f"learner.sigma_decay_episodes={K}")
+    whole = tmp_path / "whole"
+    train.run_training(_short_config(*decay), whole, progress=False, evaluate=False)
+    # the decay is on: the same seed without it learns other weights
+    assert _learner_state(whole)["theta"].tobytes() != _learner_state(run_a)["theta"].tobytes()
+
+    def stop_after_third(seed: int, episode: int) -> None:
+        if episode == 2:
+            raise KeyboardInterrupt
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        train.run_training(
+            _short_config(*decay), cut, progress=False, evaluate=False, on_episode=stop_after_third
+        )
+    assert read_seed_checkpoint(cut / "seed_0" / "checkpoint.npz").episode == 2
+    train.run_training(_short_config(*decay), cut, resume=True, progress=False, evaluate=False)
+    _assert_same_learner(_learner_state(cut), _learner_state(whole))
+    assert _rows(cut / "metrics.csv") == _rows(whole / "metrics.csv")
+
+
 def test_periodic_evaluation_does_not_change_the_learning(run_a: Path, tmp_path: Path) -> None:
     """run.eval_every adds deterministic episodes to evals.csv and leaves training bit-identical."""
     out = tmp_path / "E"
