@@ -37,6 +37,7 @@ from hoapcom.control.compensation import ZmpCompensationConfig
 from hoapcom.control.pendulum import PendulumPidConfig
 from hoapcom.errors import ConfigError, HoapcomError
 from learn import LearnConfigError, LearnerConfig
+from learn.config import BASIS_FIELDS
 from sim.config import SimConfig
 from sim.errors import SimConfigError
 
@@ -186,6 +187,18 @@ class RunConfig:
             v = getattr(self, f.name)
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
+
+    def feature_differences(self, other: RunConfig) -> list[str]:
+        """The fields that make the features differ from ``other``'s ("learner.n_basis_t", ...).
+
+        Weights (theta, w) learned under one of these values mean something else under
+        another: the basis (``learn.config.BASIS_FIELDS``) and the CoM-x scaling onto it.
+        """
+        mine, theirs = self.learner.to_dict(), other.learner.to_dict()
+        diffs = [f"learner.{k}" for k in BASIS_FIELDS if mine[k] != theirs[k]]
+        if self.state_x_range_m != other.state_x_range_m:
+            diffs.append("run.state_x_range_m")
+        return diffs
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved configuration, JSON-serialisable, sections as in a TOML file."""

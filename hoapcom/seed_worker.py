@@ -48,7 +48,6 @@ from hoapcom.run_folder import (
     write_text_atomic,
 )
 from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
-from learn.config import BASIS_FIELDS
 
 
 @dataclass
@@ -94,10 +93,7 @@ def read_init_source(config: RunConfig, seed: int) -> SeedCheckpoint:
             f'training run that has seed {seed}, or run.init_from = "" to start from zero'
         )
     src = read_seed_checkpoint(path)
-    mine, theirs = config.learner.to_dict(), src.config.learner.to_dict()
-    diffs = [f"learner.{k}" for k in BASIS_FIELDS if mine[k] != theirs[k]]
-    if config.state_x_range_m != src.config.state_x_range_m:
-        diffs.append("run.state_x_range_m")
+    diffs = config.feature_differences(src.config)
     if diffs:
         raise CheckpointError(
             f"run.init_from: {path} was trained with other features ({', '.join(diffs)}); its "

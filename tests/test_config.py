@@ -149,6 +149,17 @@ def test_result_differences_flag_only_what_changes_learning() -> None:
     assert a.result_differences(c) == ["run.state_x_range_m"]
 
 
+def test_feature_differences_name_the_basis_and_scaling_fields_only() -> None:
+    a = RunConfig()
+    # what learning does with the features does not change what they are
+    same = load_run_config(None, ["learner.eta=0.1", "learner.sigma=0.01", "run.episodes=5"])
+    assert a.feature_differences(same) == []
+    b = load_run_config(None, ["learner.n_basis_t=20", "learner.width_scale=0.5"])
+    assert a.feature_differences(b) == ["learner.n_basis_t", "learner.width_scale"]
+    c = a.replace(state_x_range_m=(-0.05, 0.05))
+    assert c.feature_differences(a) == ["run.state_x_range_m"]
+
+
 def test_parse_seeds() -> None:
     assert parse_seeds("0-4") == (0, 1, 2, 3, 4)
     assert parse_seeds("0,2, 5") == (0, 2, 5)

@@ -40,6 +40,8 @@ def test_the_checkpoint_replays_the_fitted_round(fit_dir: Path) -> None:
     # 0 episodes learnt, no training history, the overridden basis recorded.
     assert ck.episode == 0 and ck.payload["metrics"]["rows"] == []
     assert ck.config.learner.width_scale == 0.5
+    # other features than the template's: its critic weights would mean something else
+    assert not ck.learner_state["w"].any()
     assert ck.payload["fitted_profile"]["spec"] == SPEC
     mode = ck.payload["fitted_profile"]["fit"]
     # Played again through the evaluation path (read checkpoint -> learner -> policy).

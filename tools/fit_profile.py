@@ -45,7 +45,6 @@ from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config, p
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
 from hoapcom.run_folder import checkpoint_path
 from learn import ActorCritic, CheckpointError, GaussianBasis, fit_weights, save_checkpoint
-from learn.config import BASIS_FIELDS
 from sim.episode import run_episode
 from sim.errors import PolicyError
 from sim.policies import parse_policy
@@ -75,9 +74,7 @@ try:
     profile = parse_policy(args.spec)
 except BAD_INPUT as exc:  # bad input: say what, without a traceback
     ap.error(str(exc))
-same_basis = all(
-    getattr(cfg.learner, k) == getattr(templates[seeds[0]].config.learner, k) for k in BASIS_FIELDS
-)
+same_basis = not cfg.feature_differences(templates[seeds[0]].config)
 scaler = make_scaler(cfg)
 basis = GaussianBasis.from_config(cfg.learner)
 
