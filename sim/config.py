@@ -60,6 +60,9 @@ class SimConfig:
     jump_penalty: float = -5.0  # paper: both feet off the ground
     fall_margin: float = 0.03  # choose: fall = CoM ground projection this far outside the polygon
     fall_height_drop: float = 0.08  # choose: or the CoM this much below its initial height
+    # Not in the paper (0 = off): a sole tilting more than this [deg] also counts as a fall (the
+    # foot rolls on an edge, the flat-foot balance model no longer holds); docs/reproduction.md
+    max_foot_tilt_deg: float = 0.0
     seed: int = 0  # seeds nothing in the deterministic sim; recorded for the run
 
     def __post_init__(self) -> None:
@@ -89,6 +92,12 @@ class SimConfig:
             self.solver_iterations,
             isinstance(self.solver_iterations, int) and 1 <= self.solver_iterations <= 1000,
             "an integer in [1, 1000]",
+        )
+        _check(
+            "max_foot_tilt_deg",
+            self.max_foot_tilt_deg,
+            isinstance(self.max_foot_tilt_deg, (int, float)) and 0 <= self.max_foot_tilt_deg < 90,
+            "a number of degrees in [0, 90) (0 = off)",
         )
         for name in ("pd_damping_ratio", "ball_damping", "ball_gap", "settle_time", "policy_start"):
             v = getattr(self, name)

@@ -232,6 +232,9 @@ class PunchEnv:
             R = kin.rotation(f)
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R[2, 2])))))
             out.foot_tilt_max_deg = max(out.foot_tilt_max_deg, tilt)
+            if 0.0 < cfg.max_foot_tilt_deg < tilt:  # opt-in: a sole on its edge is a fall
+                out.fell = True
+                self.done_reason = "fell"
             slip = float(np.linalg.norm(kin.position(f)[:2] - self.feet0[k]))
             out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
         speed = float(np.linalg.norm(s.ball_velocity))

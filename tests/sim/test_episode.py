@@ -110,6 +110,33 @@ def test_fall_ends_episode(env: PunchEnv) -> None:
     assert out.sim_seconds < 4.0
 
 
+def test_opt_in_foot_tilt_limit_turns_a_heel_lift_into_a_fall(env: PunchEnv) -> None:
+    """sim.max_foot_tilt_deg (off by default): a sole tilting past it ends the episode as a fall.
+
+    6 cm/s forward in the stroke lifts a heel 6.5 deg without falling (measured); under a 2 deg
+    limit the same actions end as a fall with the -5 reward, before the episode's end.
+    """
+    spec = "constant:0.06@3.4-3.8"
+    tr, free = run_episode(env, parse_policy(spec))
+    assert not free.fell and not free.jumped and free.foot_tilt_max_deg > 5.0
+    assert tr[-1].reward > 0.0 and free.sim_seconds == pytest.approx(4.5, abs=0.06)
+    limited = PunchEnv(SimConfig(max_foot_tilt_deg=2.0))
+    try:
+        tr2, out = run_episode(limited, parse_policy(spec))
+        _, hold = run_episode(limited, HoldPolicy())
+    finally:
+        limited.close()
+    assert out.fell and tr2[-1].done and tr2[-1].reward == -5.0
+    # ended at the first monitor sample past the limit: well before the free run's peak tilt
+    assert 2.0 < out.foot_tilt_max_deg < free.foot_tilt_max_deg
+    assert out.sim_seconds < free.sim_seconds
+    # up to the fall the two runs are the same episode
+    n = len(tr2) - 1
+    assert [x.reward for x in tr2[:n]] == [x.reward for x in tr[:n]]
+    # standing and the held punch keep the feet flat (0.2 deg): the limit leaves them alone
+    assert not hold.fell and hold.foot_tilt_max_deg < 1.0
+
+
 def test_non_finite_action_is_rejected(env: PunchEnv) -> None:
     env.reset()
     with pytest.raises(PolicyError, match="non-finite"):
@@ -149,6 +176,10 @@ def test_sim_config_validation() -> None:
         SimConfig(episode_length=3.0)
     with pytest.raises(SimConfigError, match="ball_mass"):
         SimConfig(ball_mass=-1.0)
+    with pytest.raises(SimConfigError, match="max_foot_tilt_deg"):
+        SimConfig(max_foot_tilt_deg=90.0)
+    with pytest.raises(SimConfigError, match="max_foot_tilt_deg"):
+        SimConfig(max_foot_tilt_deg=-1.0)
     with pytest.raises(SimConfigError, match="unknown"):
         SimConfig.from_dict({"ball_colour": "red"})
     assert SimConfig().substeps == 25 and SimConfig().ticks_per_action == 10
