@@ -29,8 +29,9 @@ plays it. One JSON line per round is appended to ``OUT_DIR/rounds.jsonl``.
 
 ``--set SECTION.FIELD=VALUE`` (and ``--config FILE``) change the template's configuration,
 e.g. the basis (``learner.width_scale``, ``learner.n_basis_t``): the checkpoints then record
-the changed configuration, with the critic weights set to 0 if the basis changed (train with
-the same ``--set`` values to start from them).
+the changed configuration, with the critic weights set to 0 if the features changed (the
+basis or ``run.state_x_range_m``: ``RunConfig.feature_differences``; train with the same
+``--set`` values to start from them).
 """
 
 import argparse
