@@ -68,6 +68,12 @@ def _assert_same_learner(a: dict[str, Any], b: dict[str, Any]) -> None:
     assert a["rng"] == b["rng"]
 
 
+def _stop_after_third(seed: int, episode: int) -> None:
+    """on_episode hook: Ctrl-C after the checkpoint at 2 episodes and one more episode."""
+    if episode == 2:
+        raise KeyboardInterrupt
+
+
 @pytest.fixture(scope="module")
 def run_a(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The reference: K episodes of seed 0 through the CLI, with evaluation and figures."""
@@ -133,13 +139,8 @@ def test_same_seed_twice_is_bit_identical(run_a: Path, tmp_path: Path) -> None:
 
 def test_interrupted_then_resumed_equals_uninterrupted(run_a: Path, tmp_path: Path) -> None:
     out = tmp_path / "C"
-
-    def stop_after_third(seed: int, episode: int) -> None:
-        if episode == 2:  # after the checkpoint at 2 episodes and one more episode
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        train.run_training(_short_config(), out, progress=False, on_episode=stop_after_third)
+        train.run_training(_short_config(), out, progress=False, on_episode=_stop_after_third)
     assert read_seed_checkpoint(out / "seed_0" / "checkpoint.npz").episode == 2
     assert len(_rows(out / "seed_0" / "metrics.csv")) == 3  # the third is not checkpointed
     assert not (out / "summary.json").exists()
@@ -163,14 +164,10 @@ def test_resume_inside_a_sigma_decay_equals_the_uninterrupted_run(
     # the decay is on: the same seed without it learns other weights
     assert _learner_state(whole)["theta"].tobytes() != _learner_state(run_a)["theta"].tobytes()
 
-    def stop_after_third(seed: int, episode: int) -> None:
-        if episode == 2:
-            raise KeyboardInterrupt
-
     cut = tmp_path / "cut"
     with pytest.raises(KeyboardInterrupt):
         train.run_training(
-            _short_config(*decay), cut, progress=False, evaluate=False, on_episode=stop_after_third
+            _short_config(*decay), cut, progress=False, evaluate=False, on_episode=_stop_after_third
         )
     assert read_seed_checkpoint(cut / "seed_0" / "checkpoint.npz").episode == 2
     train.run_training(_short_config(*decay), cut, resume=True, progress=False, evaluate=False)
