@@ -224,19 +224,22 @@ class PunchEnv:
         dx = float(com[0] - self.com0[0])
         out.com_x_max = max(out.com_x_max, dx)
         out.com_x_min = min(out.com_x_min, dx)
-        margin = support_polygon_margin(com[:2], self.polygon)
-        if margin < -cfg.fall_margin or com[2] < self.com0[2] - cfg.fall_height_drop:
-            out.fell = True
-            self.done_reason = "fell"
+        tilt_now = 0.0
         for k, f in enumerate(self.robot.feet):
             R = kin.rotation(f)
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R[2, 2])))))
-            out.foot_tilt_max_deg = max(out.foot_tilt_max_deg, tilt)
-            if 0.0 < cfg.max_foot_tilt_deg < tilt:  # opt-in: a sole on its edge is a fall
-                out.fell = True
-                self.done_reason = "fell"
+            tilt_now = max(tilt_now, tilt)
             slip = float(np.linalg.norm(kin.position(f)[:2] - self.feet0[k]))
             out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
+        out.foot_tilt_max_deg = max(out.foot_tilt_max_deg, tilt_now)
+        margin = support_polygon_margin(com[:2], self.polygon)
+        if (
+            margin < -cfg.fall_margin
+            or com[2] < self.com0[2] - cfg.fall_height_drop
+            or 0.0 < cfg.max_foot_tilt_deg < tilt_now  # opt-in: a sole on its edge is a fall
+        ):
+            out.fell = True
+            self.done_reason = "fell"
         speed = float(np.linalg.norm(s.ball_velocity))
         out.ball_speed_max = max(out.ball_speed_max, speed)
 

@@ -75,7 +75,7 @@ try:
     profile = parse_policy(args.spec)
 except BAD_INPUT as exc:  # bad input: say what, without a traceback
     ap.error(str(exc))
-same_basis = not cfg.feature_differences(templates[seeds[0]].config)
+same_features = not cfg.feature_differences(templates[seeds[0]].config)
 scaler = make_scaler(cfg)
 basis = GaussianBasis.from_config(cfg.learner)
 
@@ -175,7 +175,7 @@ for s, src in templates.items():
         "overrides": args.overrides,
         "template": str(args.template),
     }
-    if not same_basis:
+    if not same_features:
         payload["learner"]["w"] = np.zeros(basis.n_features)
     checkpoint_path(args.out, s).parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(checkpoint_path(args.out, s), payload)
