@@ -62,7 +62,21 @@ METRICS_COLUMNS = (
     "foot_slip_max_m",
     "wall_seconds",  # s, wall time of the episode including the learner's updates
 )
-EVAL_COLUMNS = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+# The deterministic policy every run.eval_every episodes. The balance columns were added in
+# session 7; rows checkpointed before then get empty cells there (table_rows).
+EVAL_COLUMNS = (
+    "seed",
+    "episode",
+    "return",
+    "momentum",
+    "fell",
+    "jumped",
+    "hit",
+    "zmp_margin_min",
+    "foot_tilt_max_deg",
+    "foot_slip_max_m",
+    "wall_seconds",
+)
 
 
 def seed_dir(out: Path, seed: int) -> Path:
@@ -81,6 +95,26 @@ def fmt_cell(v: Any) -> str:
     if isinstance(v, float | np.floating):
         return repr(float(v)) if math.isfinite(v) else ""
     return str(int(v)) if isinstance(v, np.integer) else str(v)
+
+
+def table_rows(table: dict[str, Any], columns: tuple[str, ...]) -> list[list[Any]]:
+    """The rows of a checkpointed table ``{"columns": [...], "rows": [...]}`` in ``columns`` order.
+
+    A column the table lacks (it was written by an older version) is None in every row, so a
+    resumed run's CSV gets the current header with empty cells for the old rows. A column this
+    version does not know is an error (ValueError): the file was written by a newer version.
+    """
+    have = [str(c) for c in table["columns"]]
+    unknown = sorted(set(have) - set(columns))
+    if unknown:
+        raise ValueError(f"unknown columns {unknown}: written by a newer hoapcom?")
+    where = [have.index(c) if c in have else None for c in columns]
+    out = []
+    for r in table["rows"]:
+        if len(r) != len(have):
+            raise ValueError(f"a row has {len(r)} cells for {len(have)} columns")
+        out.append([None if i is None else r[i] for i in where])
+    return out
 
 
 def csv_text(columns: tuple[str, ...], rows: list[list[Any]]) -> str:

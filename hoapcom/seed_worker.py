@@ -45,6 +45,7 @@ from hoapcom.run_folder import (
     flock,
     fmt_cell,
     seed_dir,
+    table_rows,
     write_text_atomic,
 )
 from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
@@ -142,12 +143,12 @@ def _load_seed_state(
     check_checkpoint(ck, config, seed)
     try:
         learner = ck.learner()
-        rows = [list(r) for r in ck.payload["metrics"]["rows"]]
-        evals = [list(r) for r in ck.payload["evals"]["rows"]]
+        rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
+        evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
         wall = float(ck.payload["train_wall_seconds"])
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(
-            f"checkpoint {path} is incomplete ({exc!r}): delete {path.parent} to retrain seed "
+            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
             f"{seed}, or restore the file"
         ) from None
     if len(rows) != ck.episode or (rows and rows[-1][1] != ck.episode - 1):
@@ -173,30 +174,38 @@ def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
         )
 
 
+_FLAGS = ("fell", "jumped", "hit")
+
+
+def _outcome_row(columns: tuple[str, ...], outcome: dict[str, Any], **fields: Any) -> list[Any]:
+    """One CSV row: the outcome's values (flags as 0/1) under their column names, then fields."""
+    cells = {**outcome, **{k: int(bool(outcome.get(k))) for k in _FLAGS}, **fields}
+    return [cells.get(c) for c in columns]
+
+
 def _metrics_row(
     seed: int, episode: int, ret: float, n_steps: int, outcome: dict[str, Any], wall: float
 ) -> list[Any]:
-    return [
-        seed,
-        episode,
-        float(ret),
-        outcome.get("momentum"),
-        int(bool(outcome.get("fell"))),
-        int(bool(outcome.get("jumped"))),
-        int(bool(outcome.get("hit"))),
-        int(n_steps),
-        outcome.get("zmp_margin_min"),
-        outcome.get("foot_tilt_max_deg"),
-        outcome.get("foot_slip_max_m"),
-        float(wall),
-    ]
+    return _outcome_row(
+        METRICS_COLUMNS,
+        outcome,
+        seed=seed,
+        episode=episode,
+        n_steps=int(n_steps),
+        wall_seconds=float(wall),
+        **{"return": float(ret)},
+    )
 
 
 def _outcome_dict(env: Any) -> dict[str, Any]:
     out = getattr(env, "outcome", None)
     if out is None:
         return {}
-    d = out.to_dict() if hasattr(out, "to_dict") else dict(out)
+    return _finite_cells(out.to_dict() if hasattr(out, "to_dict") else dict(out))
+
+
+def _finite_cells(d: dict[str, Any]) -> dict[str, Any]:
+    """Plain Python values, a non-finite float as None (an empty cell; checkpoints refuse NaN)."""
     clean: dict[str, Any] = {}
     for k, v in d.items():
         if isinstance(v, np.generic):
@@ -330,16 +339,14 @@ def final_eval_done(path: Path, episode: int, config: RunConfig) -> bool:
 def _periodic_eval(env: Any, learner: ActorCritic, scaler: Any, seed: int, episode: int) -> list:
     t0 = time.perf_counter()
     o, traj = rollout(env, LearnedPolicy(learner, scaler))
-    ret = float(sum(traj["reward"]))
-    return [
-        seed,
-        episode,
-        ret,
-        o.get("momentum"),
-        int(bool(o.get("fell"))),
-        int(bool(o.get("jumped"))),
-        time.perf_counter() - t0,
-    ]
+    return _outcome_row(
+        EVAL_COLUMNS,
+        _finite_cells(o),
+        seed=seed,
+        episode=episode,
+        wall_seconds=time.perf_counter() - t0,
+        **{"return": float(sum(traj["reward"]))},
+    )
 
 
 def _baseline(job: Job, report: Callable[[tuple], None]) -> None:

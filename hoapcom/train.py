@@ -16,7 +16,8 @@ to the learner (:class:`learn.ActorCritic`, states in box units) through
     OUT/seed_N/metrics.csv   live per-episode log of seed N (appended and flushed per episode)
     OUT/seed_N/checkpoint.npz   atomic checkpoint every run.checkpoint_every episodes
     OUT/seed_N/final_eval.json  the deterministic policy's outcome and trajectory
-    OUT/seed_N/evals.csv     periodic deterministic evaluations (run.eval_every > 0)
+    OUT/seed_N/evals.csv     periodic deterministic evaluations (run.eval_every > 0): momentum,
+                             fell/jumped/hit, ZMP margin, foot tilt and slip of each
 
 Usage::
 

@@ -27,7 +27,7 @@ from hoapcom import train
 from hoapcom.config import RunConfig, load_run_config
 from hoapcom.evaluate import main as evaluate_main
 from hoapcom.evaluate import read_seed_checkpoint
-from learn import load_checkpoint
+from learn import load_checkpoint, save_checkpoint
 from sim.episode import Outcome
 
 REPO = Path(__file__).resolve().parents[1]
@@ -186,6 +186,38 @@ def test_periodic_evaluation_does_not_change_the_learning(run_a: Path, tmp_path:
     # the last one is the policy the final evaluation plays, deterministically
     final = json.loads((run_a / "seed_0" / "final_eval.json").read_text())["outcome"]
     assert float(evals[-1]["momentum"]) == final["momentum"]
+    for col in ("zmp_margin_min", "foot_tilt_max_deg", "foot_slip_max_m"):
+        assert float(evals[-1][col]) == final[col]
+    assert evals[-1]["hit"] == str(int(final["hit"]))
+
+
+def test_resume_from_a_checkpoint_with_the_old_eval_columns(tmp_path: Path) -> None:
+    """A checkpoint written before evals.csv had balance columns resumes with empty cells there."""
+    cfg = _short_config("run.eval_every=2")
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    train.run_training(cfg, whole, progress=False, evaluate=False)
+    with pytest.raises(KeyboardInterrupt):
+        train.run_training(cfg, cut, progress=False, evaluate=False, on_episode=_stop_after_third)
+    ck_path = cut / "seed_0" / "checkpoint.npz"
+    payload = load_checkpoint(ck_path)
+    old = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+    table = payload["evals"]
+    keep = [list(table["columns"]).index(c) for c in old]
+    payload["evals"] = {"columns": list(old), "rows": [[r[i] for i in keep] for r in table["rows"]]}
+    save_checkpoint(ck_path, payload)
+
+    train.run_training(cfg, cut, resume=True, progress=False, evaluate=False)
+    _assert_same_learner(_learner_state(cut), _learner_state(whole))
+    got = _rows(cut / "seed_0" / "evals.csv", drop=("wall_seconds",))
+    ref = _rows(whole / "seed_0" / "evals.csv", drop=("wall_seconds",))
+    assert list(got[0]) == list(ref[0])  # the current header
+    assert got[1] == ref[1]  # played after the resume: every column
+    blank = ("hit", "zmp_margin_min", "foot_tilt_max_deg", "foot_slip_max_m")
+    assert {c: got[0][c] for c in blank} == dict.fromkeys(blank, "")
+    assert {c: v for c, v in got[0].items() if c not in blank} == {
+        c: v for c, v in ref[0].items() if c not in blank
+    }
+    assert ref[0]["foot_tilt_max_deg"] != ""
 
 
 def test_two_workers_match_the_in_process_run(run_a: Path, tmp_path: Path) -> None:

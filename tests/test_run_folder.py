@@ -1,0 +1,28 @@
+"""hoapcom.run_folder: checkpointed tables read into the current CSV columns."""
+
+from __future__ import annotations
+
+import pytest
+
+from hoapcom.run_folder import EVAL_COLUMNS, table_rows
+
+
+def test_table_rows_reorders_and_leaves_missing_columns_empty() -> None:
+    table = {"columns": ["b", "a"], "rows": [[2, 1], [4, 3]]}
+    assert table_rows(table, ("a", "c", "b")) == [[1, None, 2], [3, None, 4]]
+    assert table_rows({"columns": ["a"], "rows": []}, ("a", "b")) == []
+
+
+def test_table_rows_refuses_unknown_columns_and_ragged_rows() -> None:
+    with pytest.raises(ValueError, match=r"unknown columns \['z'\]"):
+        table_rows({"columns": ["a", "z"], "rows": []}, ("a",))
+    with pytest.raises(ValueError, match="a row has 1 cells for 2 columns"):
+        table_rows({"columns": ["a", "b"], "rows": [[1]]}, ("a", "b"))
+
+
+def test_eval_columns_keep_the_first_version_as_a_subset() -> None:
+    """Checkpoints of the first eval format (session 6 and earlier) must stay readable."""
+    first = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+    assert set(first) <= set(EVAL_COLUMNS)
+    (row,) = table_rows({"columns": list(first), "rows": [list(first)]}, EVAL_COLUMNS)
+    assert row == [c if c in first else None for c in EVAL_COLUMNS]
