@@ -56,7 +56,9 @@ class LearnerConfig:
     sigma_final: float = 0.0  # choose: 0 = sigma fixed (paper). > 0: sigma decays geometrically
     #   from sigma to sigma_final over sigma_decay_episodes episodes, then stays (sigma_at), and
     #   alpha_theta = eta sigma sigma_k keeps the mean's step eta sigma delta per unit of trace
-    #   (what the phase-2/3 runs did by hand: half sigma, twice eta)
+    #   (what the phase-2/3 runs did by hand: half sigma, twice eta). The expected step of the
+    #   mean is alpha_theta dJ/dmu, so this slows the expected progress by sigma_k / sigma
+    #   (docs/learning.md, "Step size at small sigma")
     sigma_decay_episodes: int = 3000  # choose: episodes of the decay (with sigma_final > 0)
     action_low: float = -0.3  # choose: clip of the executed action [m/s]
     action_high: float = 0.3  # choose: clip of the executed action [m/s]

@@ -22,7 +22,20 @@ def test_doc_snippets_run(doc: str) -> None:
         exec(compile(code, doc, "exec"), {})
 
 
-@pytest.mark.parametrize("run", ["repro", "phase2", "phase3", "nt20decay", "ftfit", "fttilt2"])
+@pytest.mark.parametrize(
+    "run",
+    [
+        "repro",
+        "phase2",
+        "phase3",
+        "nt20decay",
+        "ftfit",
+        "fttilt2",
+        "step/eta0.2",
+        "step/eta0.8",
+        "step/eta3.2",
+    ],
+)
 def test_reproduction_report_quotes_committed_summary(run: str) -> None:
     """docs/reproduction.md states the learned momentum and ratio that summary.json holds."""
     summary = json.loads((REPO / "docs" / "results" / run / "summary.json").read_text())

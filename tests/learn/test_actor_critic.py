@@ -398,3 +398,42 @@ def test_bad_decay_settings_name_the_field(changes: dict[str, Any], field: str) 
     with pytest.raises(LearnConfigError, match=field) as err:
         SMALL.replace(**changes)
     assert err.value.field == field
+
+
+class _QuadraticAtOneState:
+    """One-step episodes at a fixed state, reward -(a - target)^2."""
+
+    def __init__(self, x: np.ndarray, target: float) -> None:
+        self.x, self.target = x, target
+
+    def reset(self, seed: int) -> np.ndarray:
+        return self.x.copy()
+
+    def step(self, action: float) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
+        return self.x.copy(), -((action - self.target) ** 2), True, {}
+
+
+@pytest.mark.parametrize("sigma", [0.02, 0.005])
+def test_expected_step_of_the_mean_is_alpha_theta_times_the_gradient(sigma: float) -> None:
+    """E[delta mu] = alpha_theta |phi|^2 dJ/dmu at any sigma (GPOMDP, Stein's lemma).
+
+    The gradient of J(mu) = E[-(a - target)^2], a ~ N(mu, sigma^2), is -2 (mu - target), free
+    of sigma: so the learner's expected progress per update is set by alpha_theta alone, and a
+    sigma decay with alpha_theta = eta sigma sigma_k slows it by sigma_k / sigma.
+    """
+    alpha = 1e-7  # so small that mu moves by ~1e-4 of the distance to the target over the run
+    cfg = LearnerConfig(n_basis_x=3, n_basis_t=4, sigma=sigma, eta=alpha / sigma**2)
+    cfg = cfg.replace(use_critic=False, action_low=-1.0, action_high=1.0)
+    ac = ActorCritic(cfg, np.random.default_rng(11))
+    x = np.array([-0.4, 2.0])
+    phi = ac.basis(x)
+    mu0 = float(ac.theta @ phi)
+    env = _QuadraticAtOneState(x, target=mu0 + 0.1)
+    steps = []
+    for k in range(20_000):
+        before = float(ac.theta @ phi)
+        ac.run_episode(env, seed=k)
+        steps.append((float(ac.theta @ phi) - before) / (alpha * float(phi @ phi)))
+    g, se = float(np.mean(steps)), float(np.std(steps) / math.sqrt(len(steps)))
+    assert se < 0.02  # the estimate is tight enough to tell 0.2 from 0.2 * sigma_k / sigma
+    assert abs(g - 0.2) < 4 * se, (g, se)
