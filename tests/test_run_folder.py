@@ -6,6 +6,9 @@ import pytest
 
 from hoapcom.run_folder import EVAL_COLUMNS, table_rows
 
+# evals.csv as written up to session 6: what older checkpoints hold
+FIRST_EVAL_COLUMNS = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+
 
 def test_table_rows_reorders_and_leaves_missing_columns_empty() -> None:
     table = {"columns": ["b", "a"], "rows": [[2, 1], [4, 3]]}
@@ -22,7 +25,7 @@ def test_table_rows_refuses_unknown_columns_and_ragged_rows() -> None:
 
 def test_eval_columns_keep_the_first_version_as_a_subset() -> None:
     """Checkpoints of the first eval format (session 6 and earlier) must stay readable."""
-    first = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
+    first = FIRST_EVAL_COLUMNS
     assert set(first) <= set(EVAL_COLUMNS)
     (row,) = table_rows({"columns": list(first), "rows": [list(first)]}, EVAL_COLUMNS)
     assert row == [c if c in first else None for c in EVAL_COLUMNS]

@@ -30,6 +30,8 @@ from hoapcom.evaluate import read_seed_checkpoint
 from learn import load_checkpoint, save_checkpoint
 from sim.episode import Outcome
 
+from .test_run_folder import FIRST_EVAL_COLUMNS
+
 REPO = Path(__file__).resolve().parents[1]
 SHORT = [
     "sim.punch_start=1.0",
@@ -200,10 +202,12 @@ def test_resume_from_a_checkpoint_with_the_old_eval_columns(tmp_path: Path) -> N
         train.run_training(cfg, cut, progress=False, evaluate=False, on_episode=_stop_after_third)
     ck_path = cut / "seed_0" / "checkpoint.npz"
     payload = load_checkpoint(ck_path)
-    old = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
     table = payload["evals"]
-    keep = [list(table["columns"]).index(c) for c in old]
-    payload["evals"] = {"columns": list(old), "rows": [[r[i] for i in keep] for r in table["rows"]]}
+    keep = [list(table["columns"]).index(c) for c in FIRST_EVAL_COLUMNS]
+    payload["evals"] = {
+        "columns": list(FIRST_EVAL_COLUMNS),
+        "rows": [[r[i] for i in keep] for r in table["rows"]],
+    }
     save_checkpoint(ck_path, payload)
 
     train.run_training(cfg, cut, resume=True, progress=False, evaluate=False)

@@ -421,7 +421,7 @@ def test_expected_step_of_the_mean_is_alpha_theta_times_the_gradient(sigma: floa
     of sigma: so the learner's expected progress per update is set by alpha_theta alone, and a
     sigma decay with alpha_theta = eta sigma sigma_k slows it by sigma_k / sigma.
     """
-    alpha = 1e-7  # so small that mu moves by ~1e-4 of the distance to the target over the run
+    alpha = 1e-7  # so small that mu moves by under 0.1 % of its distance to the target
     cfg = LearnerConfig(n_basis_x=3, n_basis_t=4, sigma=sigma, eta=alpha / sigma**2)
     cfg = cfg.replace(use_critic=False, action_low=-1.0, action_high=1.0)
     ac = ActorCritic(cfg, np.random.default_rng(11))
