@@ -52,6 +52,7 @@ __all__ = [
     "LearnerEnv",
     "SeedCheckpoint",
     "finite_json",
+    "plain_values",
     "make_scaler",
     "read_seed_checkpoint",
     "rollout",
@@ -143,8 +144,12 @@ def rollout(env: Any, policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]
         "action": [None if tr.action is None else float(tr.action) for tr in transitions],
         "reward": [float(tr.reward) for tr in transitions],
     }
-    d: dict[str, Any] = outcome.to_dict()
-    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}, trajectory
+    return plain_values(outcome.to_dict()), trajectory
+
+
+def plain_values(d: dict[str, Any]) -> dict[str, Any]:
+    """The dict with numpy scalars turned into Python ones (for JSON and checkpoints)."""
+    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
 
 
 def build_env(config: RunConfig, gui: bool = False) -> Any:

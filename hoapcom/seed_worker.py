@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import signal
 import time
@@ -33,6 +32,7 @@ from hoapcom.evaluate import (
     build_env,
     finite_json,
     make_scaler,
+    plain_values,
     read_seed_checkpoint,
     rollout,
     write_json_atomic,
@@ -201,17 +201,8 @@ def _outcome_dict(env: Any) -> dict[str, Any]:
     out = getattr(env, "outcome", None)
     if out is None:
         return {}
-    return _finite_cells(out.to_dict() if hasattr(out, "to_dict") else dict(out))
-
-
-def _finite_cells(d: dict[str, Any]) -> dict[str, Any]:
-    """Plain Python values, a non-finite float as None (an empty cell; checkpoints refuse NaN)."""
-    clean: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, np.generic):
-            v = v.item()
-        clean[k] = None if isinstance(v, float) and not math.isfinite(v) else v
-    return clean
+    # a non-finite value becomes None: an empty cell (checkpoints refuse NaN)
+    return finite_json(plain_values(out.to_dict() if hasattr(out, "to_dict") else dict(out)))
 
 
 def _make_env(job: Job, config: RunConfig) -> Any:
@@ -341,7 +332,7 @@ def _periodic_eval(env: Any, learner: ActorCritic, scaler: Any, seed: int, episo
     o, traj = rollout(env, LearnedPolicy(learner, scaler))
     return _outcome_row(
         EVAL_COLUMNS,
-        _finite_cells(o),
+        o,  # Outcome.to_dict already turned non-finite values into None
         seed=seed,
         episode=episode,
         wall_seconds=time.perf_counter() - t0,

@@ -473,6 +473,23 @@ def test_nan_in_the_learner_is_a_divergence_and_keeps_the_checkpoint(tmp_path: P
     assert hashlib.sha256(ck.read_bytes()).hexdigest() == before
 
 
+def test_a_non_finite_eval_outcome_is_an_empty_cell_and_the_checkpoint_is_written(
+    tmp_path: Path,
+) -> None:
+    """The toy env never measures a ZMP (zmp_margin_min stays inf): evals.csv leaves it empty.
+
+    Outcome.to_dict turns the inf into None; the checkpoint, which refuses non-finite numbers,
+    is still written.
+    """
+    out = tmp_path / "T"
+    cfg = _short_config("run.episodes=4", "run.eval_every=2")
+    train.run_training(cfg, out, progress=False, evaluate=False, env_factory=lambda c: ToyEnv())
+    evals = _rows(out / "seed_0" / "evals.csv", drop=())
+    assert [r["episode"] for r in evals] == ["2", "4"]
+    assert all(r["zmp_margin_min"] == "" and r["momentum"] != "" for r in evals)
+    assert read_seed_checkpoint(out / "seed_0" / "checkpoint.npz").episode == 4
+
+
 # ------------------------------------------------------------------------------ slow
 def _spawn_train(args: list[str]) -> subprocess.Popen[str]:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
