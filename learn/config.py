@@ -60,6 +60,10 @@ class LearnerConfig:
     #   mean is alpha_theta dJ/dmu, so this slows the expected progress by sigma_k / sigma
     #   (docs/learning.md, "Step size at small sigma")
     sigma_decay_episodes: int = 3000  # choose: episodes of the decay (with sigma_final > 0)
+    step_follows_sigma: bool = True  # choose, with a decay: True = alpha_theta = eta sigma sigma_k
+    #   (above); False = alpha_theta = eta sigma**2 throughout, so the expected step of the mean
+    #   alpha_theta dJ/dmu does not shrink with sigma_k (docs/learning.md, "Step size at small
+    #   sigma"). Without a decay both are the paper's fixed step.
     action_low: float = -0.3  # choose: clip of the executed action [m/s]
     action_high: float = 0.3  # choose: clip of the executed action [m/s]
     initial_mean: float = 0.0  # choose: mu everywhere at start [m/s] (CoM held still = baseline)
@@ -139,10 +143,13 @@ class LearnerConfig:
     def alpha_theta_at(self, episode: int) -> float:
         """Actor step size in episode ``episode``: ``eta sigma sigma_at(episode)``.
 
-        Equals :attr:`alpha_theta` without a decay. With one, the step of the mean per unit of
-        TD error and trace, ``alpha_theta (a - mu) / sigma_k^2 ~ eta sigma``, stays constant.
+        Equals :attr:`alpha_theta` without a decay, and throughout one when
+        ``step_follows_sigma`` is False (the expected step of the mean, ``alpha_theta dJ/dmu``,
+        then stays the same as sigma shrinks). With a decay and ``step_follows_sigma`` True, the
+        step of the mean per unit of TD error and trace, ``alpha_theta (a - mu) / sigma_k^2 ~
+        eta sigma``, stays constant instead.
         """
-        if self.sigma_final == 0.0:
+        if self.sigma_final == 0.0 or not self.step_follows_sigma:
             return self.alpha_theta  # the paper's path, bit for bit
         return self.eta * self.sigma * self.sigma_at(episode)
 

@@ -333,6 +333,7 @@ def test_warm_start_refuses_bad_weights_and_a_used_learner() -> None:
 
 # ------------------------------------------------------------------ sigma decay
 DECAY = SMALL.replace(sigma_final=0.025, sigma_decay_episodes=4)
+DECAY_FIXED_STEP = DECAY.replace(step_follows_sigma=False)
 
 
 def test_sigma_decay_schedule_closed_form() -> None:
@@ -347,14 +348,23 @@ def test_sigma_decay_schedule_closed_form() -> None:
     # Without a decay: the paper's fixed sigma and alpha_theta, bit for bit.
     assert SMALL.sigma_at(10_000) == SMALL.sigma
     assert SMALL.alpha_theta_at(10_000) == SMALL.alpha_theta
+    # step_follows_sigma=False: the same sigma schedule, alpha_theta = eta sigma**2 throughout.
+    f = DECAY_FIXED_STEP
+    for k in (0, 1, 3, 9):
+        assert f.sigma_at(k) == c.sigma_at(k)
+        assert f.alpha_theta_at(k) == pytest.approx(f.eta * f.sigma**2, rel=1e-14)
+    assert f.alpha_theta_at(3) > c.alpha_theta_at(3)
 
 
-def test_decayed_episode_follows_method_section_6_with_sigma_k() -> None:
-    ac = ActorCritic(DECAY, np.random.default_rng(8))
+@pytest.mark.parametrize("follows", [True, False])
+def test_decayed_episode_follows_method_section_6_with_sigma_k(follows: bool) -> None:
+    cfg = DECAY.replace(step_follows_sigma=follows)
+    ac = ActorCritic(cfg, np.random.default_rng(8))
     k = 3
     ac.load_state_dict({**ac.state_dict(), "theta": np.linspace(0, 0.2, 12), "episode": k})
-    s_k, alpha_k = DECAY.sigma_at(k), DECAY.alpha_theta_at(k)
-    assert s_k < DECAY.sigma
+    s_k = cfg.sigma * (cfg.sigma_final / cfg.sigma) ** (k / cfg.sigma_decay_episodes)
+    alpha_k = cfg.eta * cfg.sigma * (s_k if follows else cfg.sigma)
+    assert s_k < cfg.sigma
     x0, x1 = np.array([-0.7, 1.0]), np.array([-0.6, 1.5])
     phi0, theta = ac.basis(x0), ac.theta.copy()
     ac.begin_episode()
@@ -392,6 +402,7 @@ def test_decay_resumes_bit_identically_from_a_state_dict() -> None:
         ({"sigma_final": -0.01}, "sigma_final"),
         ({"sigma_final": 0.05, "sigma_decay_episodes": 0}, "sigma_decay_episodes"),
         ({"sigma_decay_episodes": 2.5}, "sigma_decay_episodes"),
+        ({"step_follows_sigma": 1}, "step_follows_sigma"),
     ],
 )
 def test_bad_decay_settings_name_the_field(changes: dict[str, Any], field: str) -> None:

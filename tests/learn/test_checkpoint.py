@@ -205,7 +205,7 @@ def test_a_checkpoint_written_before_a_field_existed_still_loads() -> None:
 
     ac = ActorCritic(LearnerConfig(n_basis_x=3, n_basis_t=3), np.random.default_rng(0))
     d = ac.state_dict()
-    for new_field in ("sigma_final", "sigma_decay_episodes"):
+    for new_field in ("sigma_final", "sigma_decay_episodes", "step_follows_sigma"):
         del d["config"][new_field]
     back = ActorCritic.from_state_dict(d)
     assert back.config == ac.config
