@@ -35,6 +35,7 @@ def test_doc_snippets_run(doc: str) -> None:
         "step/eta0.8",
         "step/eta3.2",
         "phase3b",
+        "fixedstep",
     ],
 )
 def test_reproduction_report_quotes_committed_summary(run: str) -> None:
