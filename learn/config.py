@@ -54,11 +54,11 @@ class LearnerConfig:
     # --- policy (paper eq. 25) ---
     sigma: float = 0.02  # METHOD.md "choose", about 0.02 [m/s]: exploration std
     sigma_final: float = 0.0  # choose: 0 = sigma fixed (paper). > 0: sigma decays geometrically
-    #   from sigma to sigma_final over sigma_decay_episodes episodes, then stays (sigma_at), and
-    #   alpha_theta = eta sigma sigma_k keeps the mean's step eta sigma delta per unit of trace
-    #   (what the phase-2/3 runs did by hand: half sigma, twice eta). The expected step of the
-    #   mean is alpha_theta dJ/dmu, so this slows the expected progress by sigma_k / sigma
-    #   (docs/learning.md, "Step size at small sigma")
+    #   from sigma to sigma_final over sigma_decay_episodes episodes, then stays (sigma_at); by
+    #   default alpha_theta = eta sigma sigma_k keeps the mean's step eta sigma delta per unit
+    #   of trace (what the phase-2/3 runs did by hand: half sigma, twice eta). The expected step
+    #   of the mean is alpha_theta dJ/dmu, so this slows the expected progress by sigma_k /
+    #   sigma (docs/learning.md, "Step size at small sigma"); step_follows_sigma=False does not
     sigma_decay_episodes: int = 3000  # choose: episodes of the decay (with sigma_final > 0)
     step_follows_sigma: bool = True  # choose, with a decay: True = alpha_theta = eta sigma sigma_k
     #   (above); False = alpha_theta = eta sigma**2 throughout, so the expected step of the mean
@@ -141,7 +141,7 @@ class LearnerConfig:
         return self.sigma * (self.sigma_final / self.sigma) ** f
 
     def alpha_theta_at(self, episode: int) -> float:
-        """Actor step size in episode ``episode``: ``eta sigma sigma_at(episode)``.
+        """Actor step size in episode ``episode`` (0-based).
 
         Equals :attr:`alpha_theta` without a decay, and throughout one when
         ``step_follows_sigma`` is False (the expected step of the mean, ``alpha_theta dJ/dmu``,

@@ -378,9 +378,10 @@ def test_decayed_episode_follows_method_section_6_with_sigma_k(follows: bool) ->
     )
 
 
-def test_decay_resumes_bit_identically_from_a_state_dict() -> None:
+@pytest.mark.parametrize("follows", [True, False])
+def test_decay_resumes_bit_identically_from_a_state_dict(follows: bool) -> None:
     env = LinearQuadraticEnv()
-    cfg = DECAY.replace(n_basis_t=8, sigma_decay_episodes=60)
+    cfg = DECAY.replace(n_basis_t=8, sigma_decay_episodes=60, step_follows_sigma=follows)
     whole = ActorCritic(cfg, np.random.default_rng(5))
     for _ in range(100):
         whole.run_episode(env)
