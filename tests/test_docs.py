@@ -36,6 +36,7 @@ def test_doc_snippets_run(doc: str) -> None:
         "step/eta3.2",
         "phase3b",
         "fixedstep",
+        "step/eta0.8_tilt2",
     ],
 )
 def test_reproduction_report_quotes_committed_summary(run: str) -> None:
