@@ -150,7 +150,7 @@ class LearnerConfig:
         eta sigma``, stays constant instead.
         """
         if self.sigma_final == 0.0 or not self.step_follows_sigma:
-            return self.alpha_theta  # the paper's path, bit for bit
+            return self.alpha_theta  # fixed step: without a decay, the paper's path bit for bit
         return self.eta * self.sigma * self.sigma_at(episode)
 
     def to_dict(self) -> dict[str, Any]:

@@ -22,23 +22,24 @@ def test_doc_snippets_run(doc: str) -> None:
         exec(compile(code, doc, "exec"), {})
 
 
-@pytest.mark.parametrize(
-    "run",
-    [
-        "repro",
-        "phase2",
-        "phase3",
-        "nt20decay",
-        "ftfit",
-        "fttilt2",
-        "step/eta0.2",
-        "step/eta0.8",
-        "step/eta3.2",
-        "phase3b",
-        "fixedstep",
-        "step/eta0.8_tilt2",
-    ],
+# Every committed run folder's summary, so that a new folder cannot go unreported; eta02 is the
+# single-seed point of the eta sweep, reported in docs/learning.md ("Sweep after the fix").
+_RESULTS = REPO / "docs" / "results"
+REPORTED_ELSEWHERE = {"eta02"}
+RUNS = sorted(
+    p.parent.relative_to(_RESULTS).as_posix()
+    for p in _RESULTS.rglob("summary.json")
+    if p.parent.relative_to(_RESULTS).as_posix() not in REPORTED_ELSEWHERE
 )
+
+
+def test_the_summary_list_finds_the_committed_runs() -> None:
+    """Guards the glob above: an empty RUNS would make the report test pass vacuously."""
+    for run in ("repro", "phase2", "phase3b", "nt20decay", "fixedstep", "step/eta0.8_tilt2"):
+        assert run in RUNS
+
+
+@pytest.mark.parametrize("run", RUNS)
 def test_reproduction_report_quotes_committed_summary(run: str) -> None:
     """docs/reproduction.md states the learned momentum and ratio that summary.json holds."""
     summary = json.loads((REPO / "docs" / "results" / run / "summary.json").read_text())

@@ -333,7 +333,6 @@ def test_warm_start_refuses_bad_weights_and_a_used_learner() -> None:
 
 # ------------------------------------------------------------------ sigma decay
 DECAY = SMALL.replace(sigma_final=0.025, sigma_decay_episodes=4)
-DECAY_FIXED_STEP = DECAY.replace(step_follows_sigma=False)
 
 
 def test_sigma_decay_schedule_closed_form() -> None:
@@ -349,7 +348,7 @@ def test_sigma_decay_schedule_closed_form() -> None:
     assert SMALL.sigma_at(10_000) == SMALL.sigma
     assert SMALL.alpha_theta_at(10_000) == SMALL.alpha_theta
     # step_follows_sigma=False: the same sigma schedule, alpha_theta = eta sigma**2 throughout.
-    f = DECAY_FIXED_STEP
+    f = DECAY.replace(step_follows_sigma=False)
     for k in (0, 1, 3, 9):
         assert f.sigma_at(k) == c.sigma_at(k)
         assert f.alpha_theta_at(k) == pytest.approx(f.eta * f.sigma**2, rel=1e-14)
