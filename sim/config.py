@@ -63,6 +63,10 @@ class SimConfig:
     # Not in the paper (0 = off): a sole tilting more than this [deg] also counts as a fall (the
     # foot rolls on an edge, the flat-foot balance model no longer holds); docs/reproduction.md
     max_foot_tilt_deg: float = 0.0
+    # Not in the paper (0 = off): after episode_length the robot stands this long [s] with the
+    # CoM brought back to its start (the policy's hold) and the fist still; a fall or jump there
+    # is the episode's fall, its penalty replacing the last step's reward (docs/sim.md)
+    recovery_time: float = 0.0
     seed: int = 0  # seeds nothing in the deterministic sim; recorded for the run
 
     def __post_init__(self) -> None:
@@ -98,6 +102,14 @@ class SimConfig:
             self.max_foot_tilt_deg,
             isinstance(self.max_foot_tilt_deg, (int, float)) and 0 <= self.max_foot_tilt_deg < 90,
             "a number of degrees in [0, 90) (0 = off)",
+        )
+        _check(
+            "recovery_time",
+            self.recovery_time,
+            isinstance(self.recovery_time, (int, float))
+            and not isinstance(self.recovery_time, bool)
+            and 0 <= self.recovery_time <= 10.0,
+            "a number of seconds in [0, 10] (0 = off)",
         )
         for name in ("pd_damping_ratio", "ball_damping", "ball_gap", "settle_time", "policy_start"):
             v = getattr(self, name)

@@ -20,6 +20,7 @@ import pybullet as pb
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
 from hoapcom.control.zmp import measured_zmp, support_polygon_margin
+from hoapcom.errors import SolverError
 from sim.config import SimConfig
 from sim.errors import PolicyError
 from sim.policies import Policy
@@ -50,11 +51,13 @@ class Outcome:
     hit_time: float = math.nan  # s, first contact with the ball
     fell: bool = False
     jumped: bool = False  # both feet off the ground
+    fell_in_recovery: bool = False  # the fall or jump came in the stand after the episode
     zmp_margin_min: float = math.inf  # m, min signed distance of the measured ZMP to the edge
     foot_tilt_max_deg: float = 0.0  # deg, max sole tilt from flat
     foot_slip_max_m: float = 0.0  # m, max horizontal sole displacement
     com_x_max: float = -math.inf  # m, max CoM x relative to the start (measured)
     com_x_min: float = math.inf
+    com_x_end: float = math.nan  # m, state CoM x (rel. to the polygon centre) at episode_length
     solver_fallbacks: int = 0
     sim_seconds: float = 0.0
     wall_seconds: float = 0.0
@@ -175,9 +178,11 @@ class PunchEnv:
         cfg = self.config
         w, ctl, out = self.world, self.controller, self.outcome
         t = self.t
-        step = ctl.tick(
-            v_ref_x, cfg.fist_reference(t), cfg.fist_reference_velocity(t), self._zmp_last
-        )
+        if t < cfg.episode_length:
+            fist, fist_v = cfg.fist_reference(t), cfg.fist_reference_velocity(t)
+        else:  # the recovery stand: the fist stays where the episode left it
+            fist, fist_v = cfg.fist_reference(cfg.episode_length), 0.0
+        step = ctl.tick(v_ref_x, fist, fist_v, self._zmp_last)
         w.set_targets(step.q_target, step.q_dot)
         if self.disturbance is not None:
             self.disturbance(t, w)
@@ -267,6 +272,10 @@ class PunchEnv:
         else:
             reward = (self.t - cfg.reward_time_offset) * speed
             done = self.t >= cfg.episode_length - 1e-9
+            if done:
+                self.outcome.com_x_end = float(self.state()[0])
+                if cfg.recovery_time > 0.0 and self._recover():
+                    reward = cfg.jump_penalty
         out = self.outcome
         out.episode_return += reward
         if done:
@@ -278,6 +287,26 @@ class PunchEnv:
             out.solver_fallbacks = self.controller.solver.fallback_count - self._fallback0
         info = {"reason": self.done_reason, "outcome": out if done else None}
         return self.state(), reward, done, info
+
+    def _recover(self) -> bool:
+        """Stand ``recovery_time`` after the episode (CoM held, fist still); True if it fell.
+
+        Nothing here enters the momentum or the state: only whether the robot stays up. A
+        balance QP without a solution here (a sole rolled far onto its edge) is a fall too: the
+        stack can no longer hold the robot. In the episode itself such a failure still raises.
+        """
+        cfg = self.config
+        end = cfg.episode_length + cfg.recovery_time - 1e-9
+        while self.t < end:
+            try:
+                self._tick(None)
+            except SolverError:
+                self.outcome.fell = True
+                self.done_reason = "fell"
+            if self.done_reason is not None:
+                self.outcome.fell_in_recovery = True
+                return True
+        return False
 
     def close(self) -> None:
         self.world.close()
