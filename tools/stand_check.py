@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config
+from hoapcom.control.pendulum import capture_point
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
 from learn import CheckpointError
 from sim.episode import run_episode
@@ -59,8 +60,11 @@ for run, path in jobs:
     finally:
         env.close()
     # the linear-inverted-pendulum capture point at the end of the episode, from its last 50 ms
-    v_end = (out.com_x_end - transitions[-1].com_x) / config.sim.learning_dt
-    capture = out.com_x_end + v_end / math.sqrt(9.81 / z_com)
+    # (none if the robot fell inside the episode)
+    v_end = capture = None
+    if math.isfinite(out.com_x_end):
+        v_end = (out.com_x_end - transitions[-1].com_x) / config.sim.learning_dt
+        capture = capture_point(out.com_x_end, v_end, z_com)
     row = {
         "run": str(run),
         "seed": ckpt.seed,
@@ -71,7 +75,7 @@ for run, path in jobs:
         "fell_in_recovery": out.fell_in_recovery,
         "fell_in_episode": (out.fell or out.jumped) and not out.fell_in_recovery,
         "end_seconds": out.sim_seconds,
-        "com_x_end_m": out.com_x_end,
+        "com_x_end_m": out.com_x_end if capture is not None else None,
         "com_vx_end_m_s": v_end,
         "capture_point_end_m": capture,
         "toe_edge_m": toe,

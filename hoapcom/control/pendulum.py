@@ -23,10 +23,24 @@ from hoapcom.errors import ConfigError
 __all__ = [
     "InvertedPendulumPid",
     "PendulumPidConfig",
+    "capture_point",
     "closed_loop_poles",
     "is_stable",
     "stability_margin",
 ]
+
+
+def capture_point(x: float, v: float, height: float, g: float = 9.81) -> float:
+    """LIP capture point ``x + v / w``, ``w = sqrt(g / height)`` [m], per axis.
+
+    With the ZMP held there the CoM comes to rest over it; with the ZMP anywhere short of it
+    the CoM runs away past it. So a capture point beyond the sole's edge means no ankle (ZMP)
+    strategy can stop the CoM. Args: CoM position x [m] and velocity v [m/s] along one axis,
+    CoM height above the ZMP [m] (> 0), gravity [m/s^2].
+    """
+    if not height > 0.0:
+        raise ConfigError(f"capture_point: CoM height {height!r} m must be > 0")
+    return x + v / math.sqrt(g / height)
 
 
 def is_stable(k_p: float, k_i: float, k_d: float, omega2: float) -> bool:

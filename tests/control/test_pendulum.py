@@ -12,6 +12,7 @@ import pytest
 from hoapcom.control.pendulum import (
     InvertedPendulumPid,
     PendulumPidConfig,
+    capture_point,
     closed_loop_poles,
     is_stable,
     stability_margin,
@@ -105,6 +106,30 @@ def continuous_velocity_step(cfg: PendulumPidConfig, v_ref: float, times: np.nda
         a[2, [0, 2]] += kd * W2, -kd * W2
     s0 = np.array([0, 0, 0, 0, 0, 1.0])
     return np.array([(expm(a * t) @ s0)[1] for t in times])
+
+
+# --------------------------------------------------------------------------- capture point
+
+
+@pytest.mark.parametrize("x0, v0", [(0.01, 0.1), (0.03, -0.2), (-0.02, 0.05)])
+def test_the_capture_point_is_where_a_held_zmp_stops_the_com(x0: float, v0: float) -> None:
+    height = 9.81 / W2  # m, so that w^2 = g / height = W2
+    xi = capture_point(x0, v0, height)
+    ends = []
+    for dp in (0.0, -1e-3, 1e-3):  # the ZMP held at the capture point, 1 mm short, 1 mm past
+        x, v, p = np.array([x0, 0.0]), np.array([v0, 0.0]), np.array([xi + dp, 0.0])
+        for _ in range(3000):  # 3 s, exact steps of the pendulum
+            lip_step(x, v, p)
+        ends.append((x[0], v[0]))
+    (x_at, v_at), (x_short, _), (x_past, _) = ends
+    assert x_at == pytest.approx(xi, abs=1e-6) and abs(v_at) < 1e-4  # comes to rest over it
+    assert x_short > xi + 0.1  # a ZMP short of the capture point cannot stop it: runs away
+    assert x_past < xi - 0.1  # one past it throws the CoM back
+
+
+def test_capture_point_needs_a_positive_height() -> None:
+    with pytest.raises(ConfigError, match="height"):
+        capture_point(0.0, 0.1, 0.0)
 
 
 # --------------------------------------------------------------------------- stability theory

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from hoapcom.control.pendulum import capture_point
 from hoapcom.errors import NoSolutionFound
 from sim.config import SimConfig
 from sim.episode import PunchEnv, run_episode
@@ -35,9 +36,8 @@ def _capture_point_past_toe(env: PunchEnv, transitions) -> bool:
     """LIP prediction from the plain episode's last 50 ms: capture point beyond the toe edge."""
     x_end = float(env.state()[0])  # m, CoM x rel. to the polygon centre at t = 4.5 s
     v = (x_end - transitions[-1].com_x) / env.config.learning_dt
-    omega = math.sqrt(9.81 / float(env.com0[2]))  # the soles are on the floor (z = 0)
     toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
-    return x_end + v / omega > toe
+    return capture_point(x_end, v, float(env.com0[2])) > toe  # the soles are at z = 0
 
 
 def test_hold_stands_and_keeps_the_episode(envs) -> None:
