@@ -237,7 +237,8 @@ def format_outcome(outcome: dict[str, Any]) -> str:
         f"   (paper: hold 0.037, learned 0.085)",
         f"  hit                {outcome.get('hit')}  at t = "
         f"{num(outcome.get('hit_time'), '.3f')} s",
-        f"  fell / jumped      {outcome.get('fell')} / {outcome.get('jumped')}",
+        f"  fell / jumped      {outcome.get('fell')} / {outcome.get('jumped')}"
+        + ("  (in the stand after the episode)" if outcome.get("fell_in_recovery") else ""),
         f"  ZMP margin (min)   {num(_mm(outcome.get('zmp_margin_min')), '.1f')} mm",
         f"  foot tilt (max)    {num(outcome.get('foot_tilt_max_deg'), '.3f')} deg",
         f"  foot slip (max)    {num(_mm(outcome.get('foot_slip_max_m')), '.3f')} mm",

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hoapcom.evaluate import SUMMARY_KEYS, main
+from hoapcom.evaluate import SUMMARY_KEYS, format_outcome, main
 
 SHORT = ["sim.punch_start=1.0", "sim.episode_length=1.6", "sim.reward_time_offset=0.5"]
 
@@ -93,3 +93,10 @@ def test_corrupt_or_foreign_checkpoint_is_a_clear_error(tmp_path: Path, capsys: 
     assert "not a hoapcom.train seed checkpoint" in capsys.readouterr().err
     assert main(["--policy", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_the_printout_says_when_the_fall_came_in_the_stand() -> None:
+    stand = format_outcome({"fell": True, "jumped": False, "fell_in_recovery": True})
+    episode = format_outcome({"fell": True, "jumped": False, "fell_in_recovery": False})
+    assert "fell / jumped      True / False  (in the stand after the episode)" in stand
+    assert "in the stand" not in episode and "fell / jumped      True / False" in episode
