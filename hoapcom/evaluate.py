@@ -51,6 +51,7 @@ __all__ = [
     "LearnedPolicy",
     "LearnerEnv",
     "SeedCheckpoint",
+    "checkpoint_run_config",
     "finite_json",
     "plain_values",
     "make_scaler",
@@ -284,6 +285,27 @@ def _is_policy_spec(spec: str) -> bool:
     return spec == "hold" or spec.startswith("constant:")
 
 
+def checkpoint_run_config(
+    ckpt: SeedCheckpoint, config_path: str | None, overrides: list[str] | tuple[str, ...]
+) -> RunConfig:
+    """The checkpoint's run configuration with ``--config`` / ``--set`` applied on top.
+
+    The sim, balance and run sections may change; the learner comes from the checkpoint, so a
+    change to ``[learner]`` is an :class:`EvaluateError`.
+    """
+    bad = [o for o in overrides if o.strip().startswith("learner.")]
+    if bad:
+        raise EvaluateError(
+            f"--set {bad[0]}: the learner comes from the checkpoint and cannot be changed"
+        )
+    config = load_run_config(config_path, overrides, base=ckpt.config)
+    if config.learner != ckpt.config.learner:
+        raise EvaluateError(
+            "--config changes the [learner] section: the learner comes from the checkpoint"
+        )
+    return config
+
+
 def evaluate(
     policy_spec: str,
     out_dir: str | os.PathLike[str],
@@ -315,16 +337,7 @@ def evaluate(
                 "checkpoint file (.npz)"
             )
         ckpt = read_seed_checkpoint(path)
-        bad = [o for o in overrides if o.strip().startswith("learner.")]
-        if bad:
-            raise EvaluateError(
-                f"--set {bad[0]}: the learner comes from the checkpoint and cannot be changed"
-            )
-        config = load_run_config(config_path, overrides, base=ckpt.config)
-        if config.learner != ckpt.config.learner:
-            raise EvaluateError(
-                "--config changes the [learner] section: the learner comes from the checkpoint"
-            )
+        config = checkpoint_run_config(ckpt, config_path, overrides)
         learner = ckpt.learner()
         policy = LearnedPolicy(learner, make_scaler(config))
     snapshot_fn = _snapshot_strip() if snapshots else None

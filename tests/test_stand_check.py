@@ -76,6 +76,17 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, args: list[str], message: st
     assert not (tmp_path / "o.jsonl").exists()
 
 
+def test_a_config_file_that_changes_the_learner_is_refused(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    (run / "seed_0").mkdir(parents=True)
+    shutil.copy(CHECKPOINT, run / "seed_0" / "checkpoint.npz")
+    toml = tmp_path / "c.toml"
+    toml.write_text("[learner]\neta = 1.0\n")
+    res = _tool(str(tmp_path / "o.jsonl"), str(run), "--config", str(toml))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "[learner]" in res.stderr and not (tmp_path / "o.jsonl").exists()
+
+
 def test_a_folder_without_checkpoints_is_a_clear_error(tmp_path: Path) -> None:
     res = _tool(str(tmp_path / "o.jsonl"), str(tmp_path))
     assert res.returncode == 2 and "Traceback" not in res.stderr

@@ -21,9 +21,15 @@ import sys
 import time
 from pathlib import Path
 
-from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config
+from hoapcom.config import USER_ERRORS, add_config_arguments
 from hoapcom.control.pendulum import capture_point
-from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
+from hoapcom.evaluate import (
+    LearnedPolicy,
+    build_env,
+    checkpoint_run_config,
+    make_scaler,
+    read_seed_checkpoint,
+)
 from learn import CheckpointError
 from sim.episode import run_episode
 
@@ -35,8 +41,6 @@ add_config_arguments(ap, "TOML applied on top of each run's configuration", "sim
 args = ap.parse_args()
 if not (math.isfinite(args.recovery) and args.recovery > 0):
     ap.error(f"--recovery {args.recovery}: give a positive number of seconds")
-if any(o.strip().startswith("learner.") for o in args.overrides):
-    ap.error("--set learner.*: the learner comes from each checkpoint and cannot be changed")
 jobs = []
 for run in args.runs:
     paths = sorted(run.glob("seed_*/checkpoint.npz"))
@@ -48,7 +52,7 @@ overrides = [*args.overrides, f"sim.recovery_time={args.recovery}"]
 for run, path in jobs:
     try:
         ckpt = read_seed_checkpoint(path)
-        config = load_run_config(args.config, overrides, base=ckpt.config)
+        config = checkpoint_run_config(ckpt, args.config, overrides)
     except BAD_INPUT as exc:  # bad input: say what, without a traceback
         ap.error(f"{path}: {exc}")
     t0 = time.perf_counter()
