@@ -70,7 +70,9 @@ class LearnerConfig:
     # --- actor-critic (Kimura & Kobayashi; METHOD.md section 6) ---
     beta: float = 0.95  # METHOD.md suggestion (choose): trace decay and critic discount, [0, 1)
     alpha_v: float = 0.2  # METHOD.md suggestion 0.1-0.3 (choose): critic step
-    eta: float = 0.05  # METHOD.md suggestion 0.01-0.1 (choose): alpha_theta = eta * sigma**2
+    eta: float = 0.05  # METHOD.md suggestion 0.01-0.1 (choose): alpha_theta = eta * sigma**2;
+    #   0 = the actor is frozen and only the critic learns (policy evaluation: it gives a
+    #   warm-started policy, e.g. a fitted demonstration, its critic before it learns)
     use_critic: bool = True  # METHOD.md switch: False = GPOMDP/OLPOMDP (V = 0, delta = r)
 
     def __post_init__(self) -> None:
@@ -102,9 +104,19 @@ class LearnerConfig:
                     getattr(self, lo),
                     f"a number < {hi} = {getattr(self, hi)!r}",
                 )
-        for name in ("width_scale", "sigma", "alpha_v", "eta"):
+        for name in ("width_scale", "sigma", "alpha_v"):
             if not getattr(self, name) > 0.0:
                 _fail(name, getattr(self, name), "a finite number > 0")
+        if self.eta < 0.0:
+            _fail(
+                "eta", self.eta, "a finite number >= 0 (0 = actor frozen, only the critic learns)"
+            )
+        if self.eta == 0.0 and not self.use_critic:
+            _fail(
+                "eta",
+                self.eta,
+                "a number > 0 when use_critic is False (eta = 0 without the critic learns nothing)",
+            )
         if not 0.0 <= self.sigma_final <= self.sigma:
             _fail(
                 "sigma_final",
@@ -121,8 +133,8 @@ class LearnerConfig:
                 self.initial_mean,
                 f"[action_low, action_high] = [{self.action_low}, {self.action_high}]",
             )
-        if not math.isfinite(self.alpha_theta) or self.alpha_theta <= 0.0:
-            _fail("eta", self.eta, "a number with 0 < eta * sigma**2 < inf")
+        if not math.isfinite(self.alpha_theta):
+            _fail("eta", self.eta, "a number with eta * sigma**2 < inf")
 
     @property
     def alpha_theta(self) -> float:

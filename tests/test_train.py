@@ -252,10 +252,10 @@ def test_evaluate_a_checkpoint_reproduces_the_final_evaluation(run_a: Path, tmp_
 
 
 def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_path: Path) -> None:
-    """A second phase (other sigma, step sizes ~0) starts from A's weights: same final policy."""
+    """A second phase (other sigma, actor frozen: eta 0) starts from A's weights: A's policy."""
     from hoapcom.seed_worker import _new_learner
 
-    phase2 = ("--set", "learner.sigma=0.01", "--set", "learner.eta=1e-12")
+    phase2 = ("--set", "learner.sigma=0.01", "--set", "learner.eta=0")
     cfg = _short_config(f"run.init_from={json.dumps(str(run_a))}", "learner.sigma=0.01")
     learner = _new_learner(cfg, 0)
     a = _learner_state(run_a)
@@ -264,11 +264,14 @@ def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_pat
     assert learner.w.tobytes() == a["w"].tobytes()
     out = tmp_path / "B"
     args = _cli_args(out, "--episodes", "1", "--seeds", "0", "--init-from", str(run_a), *phase2)
-    assert train.main([*args, "--set", "learner.alpha_v=1e-12"]) == 0
+    assert train.main(args) == 0
     assert json.loads((out / "config.json").read_text())["run"]["init_from"] == str(run_a)
+    b_state = _learner_state(out)
+    assert b_state["theta"].tobytes() == a["theta"].tobytes()  # eta 0: the actor did not move
+    assert not np.array_equal(b_state["w"], a["w"])  # ... and the critic did learn
     b = json.loads((out / "seed_0" / "final_eval.json").read_text())["outcome"]
     ref = json.loads((run_a / "seed_0" / "final_eval.json").read_text())["outcome"]
-    assert b["momentum"] == pytest.approx(ref["momentum"], rel=1e-6)  # A's policy, not zero's
+    assert b["momentum"] == ref["momentum"]  # A's policy, not zero's
     base = json.loads((run_a / "baseline.json").read_text())["outcome"]["momentum"]
     assert abs(ref["momentum"] - base) > 1e-4  # A's policy is not the zero policy's outcome
 

@@ -448,3 +448,26 @@ def test_expected_step_of_the_mean_is_alpha_theta_times_the_gradient(sigma: floa
     g, se = float(np.mean(steps)), float(np.std(steps) / math.sqrt(len(steps)))
     assert se < 0.02  # the estimate is tight enough to tell 0.2 from 0.2 * sigma_k / sigma
     assert abs(g - 0.2) < 4 * se, (g, se)
+
+
+def test_eta_zero_freezes_the_actor_and_the_critic_learns_the_policy_value() -> None:
+    """eta = 0 (policy evaluation): theta stays bit for bit, V(x) -> E[r] in closed form.
+
+    One-step episodes at a fixed state with r = -(a - target)^2, a ~ N(mu, sigma^2): the TD(0)
+    fixed point of V(x) = w^T phi(x) is E[r] = -((mu - target)^2 + sigma^2).
+    """
+    sigma, d = 0.1, 0.1
+    cfg = LearnerConfig(n_basis_x=3, n_basis_t=4, sigma=sigma, eta=0.0, alpha_v=0.2)
+    ac = ActorCritic(cfg.replace(action_low=-1.0, action_high=1.0), np.random.default_rng(5))
+    x = np.array([-0.4, 2.0])
+    phi = ac.basis(x)
+    theta0 = ac.theta.copy()
+    env = _QuadraticAtOneState(x, target=float(theta0 @ phi) + d)
+    values = []
+    for k in range(5000):
+        ac.run_episode(env, seed=k)
+        values.append(float(ac.w @ phi))
+    np.testing.assert_array_equal(ac.theta, theta0)
+    assert np.any(ac.w != 0.0)
+    expected = -(d * d + sigma * sigma)  # -0.02; r has std 0.024
+    assert abs(np.mean(values[1000:]) - expected) < 0.002, (np.mean(values[1000:]), expected)

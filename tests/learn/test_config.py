@@ -46,7 +46,7 @@ BAD_VALUES = [
     ("beta", math.nan),
     ("alpha_v", 0.0),
     ("alpha_v", -0.2),
-    ("eta", 0.0),
+    ("eta", -0.05),
     ("eta", math.inf),
     ("use_critic", "yes"),
 ]
@@ -67,6 +67,14 @@ def test_every_invalid_field_names_field_value_and_range(field: str, value: obje
         assert expected == field
     assert "allowed" in msg
     assert isinstance(err.value, ValueError)
+
+
+def test_eta_zero_freezes_the_actor_only_with_a_critic() -> None:
+    """eta = 0 is policy evaluation (the critic learns); without a critic it learns nothing."""
+    assert LearnerConfig(eta=0.0).alpha_theta == 0.0
+    with pytest.raises(LearnConfigError, match="eta") as err:
+        LearnerConfig(eta=0.0, use_critic=False)
+    assert "learns nothing" in str(err.value) and err.value.field == "eta"
 
 
 def test_eta_overflowing_alpha_theta_is_refused() -> None:
