@@ -27,6 +27,7 @@ from hoapcom.evaluate import (
     LearnedPolicy,
     build_env,
     checkpoint_run_config,
+    finite_json,
     make_scaler,
     read_seed_checkpoint,
 )
@@ -64,11 +65,9 @@ for run, path in jobs:
     finally:
         env.close()
     # the linear-inverted-pendulum capture point at the end of the episode, from its last 50 ms
-    # (none if the robot fell inside the episode)
-    v_end = capture = None
-    if math.isfinite(out.com_x_end):
-        v_end = (out.com_x_end - transitions[-1].com_x) / config.sim.learning_dt
-        capture = capture_point(out.com_x_end, v_end, z_com)
+    # (NaN, written as null, if the robot fell inside the episode)
+    v_end = (out.com_x_end - transitions[-1].com_x) / config.sim.learning_dt
+    capture = capture_point(out.com_x_end, v_end, z_com)
     row = {
         "run": str(run),
         "seed": ckpt.seed,
@@ -79,7 +78,7 @@ for run, path in jobs:
         "fell_in_recovery": out.fell_in_recovery,
         "fell_in_episode": (out.fell or out.jumped) and not out.fell_in_recovery,
         "end_seconds": out.sim_seconds,
-        "com_x_end_m": out.com_x_end if capture is not None else None,
+        "com_x_end_m": out.com_x_end,
         "com_vx_end_m_s": v_end,
         "capture_point_end_m": capture,
         "toe_edge_m": toe,
@@ -89,6 +88,6 @@ for run, path in jobs:
         "wall_seconds": time.perf_counter() - t0,
     }
     with args.out.open("a") as f:
-        f.write(json.dumps(row) + "\n")
+        f.write(json.dumps(finite_json(row)) + "\n")
     verdict = "stands" if row["stands"] else f"falls at {out.sim_seconds:.2f} s"
     print(f"{run} seed {ckpt.seed}: {out.momentum:.4f} kg m/s, {verdict}", file=sys.stderr)
