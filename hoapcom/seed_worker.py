@@ -22,6 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.best_policy import (
+    best_parts,
+    best_path,
+    select_best,
+    write_best_eval,
+)
 from hoapcom.config import USER_ERRORS, RunConfig
 from hoapcom.evaluate import (
     CHECKPOINT_KIND,
@@ -131,20 +137,37 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
         )
 
 
-def _load_seed_state(
-    out: Path, config: RunConfig, seed: int
-) -> tuple[ActorCritic, list[list[Any]], list[list[Any]], float]:
-    """Learner, metrics rows, eval rows and training wall time from the checkpoint (or fresh)."""
+@dataclass
+class SeedState:
+    """What a seed checkpoint holds besides the run config."""
+
+    learner: ActorCritic
+    rows: list[list[Any]]  # metrics.csv rows
+    evals: list[list[Any]]  # evals.csv rows
+    eval_learners: list[dict[str, Any] | None]  # the learner state of each eval row, if kept
+    wall: float  # training wall time [s]
+
+
+def _load_seed_state(out: Path, config: RunConfig, seed: int) -> SeedState:
+    """The seed's state from its checkpoint (or a fresh one)."""
     path = checkpoint_path(out, seed)
     if not path.exists():
         check_missing_checkpoint(out, config, seed)
-        return _new_learner(config, seed), [], [], 0.0
+        return SeedState(_new_learner(config, seed), [], [], [], 0.0)
     ck = read_seed_checkpoint(path)
     check_checkpoint(ck, config, seed)
     try:
         learner = ck.learner()
         rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
         evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
+        # checkpoints written before session 11 kept no learner states for their evaluations,
+        # except that an evaluation at the checkpoint's own episode played this very learner
+        kept = ck.payload.get("eval_learners")
+        if kept is None:
+            kept = [None] * len(evals)
+            if evals and evals[-1][EVAL_COLUMNS.index("episode")] == ck.episode:
+                kept[-1] = learner.state_dict()
+        eval_learners = [d if isinstance(d, dict) else None for d in kept]
         wall = float(ck.payload["train_wall_seconds"])
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(
@@ -156,7 +179,12 @@ def _load_seed_state(
             f"checkpoint {path} is inconsistent ({len(rows)} metrics rows for {ck.episode} "
             f"episodes): delete {path.parent} to retrain seed {seed}"
         )
-    return learner, rows, evals, wall
+    if len(eval_learners) != len(evals):
+        raise CheckpointError(
+            f"checkpoint {path} is inconsistent ({len(eval_learners)} kept learner states for "
+            f"{len(evals)} evaluations): delete {path.parent} to retrain seed {seed}"
+        )
+    return SeedState(learner, rows, evals, eval_learners, wall)
 
 
 def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
@@ -209,28 +237,53 @@ def _make_env(job: Job, config: RunConfig) -> Any:
     return job.env_factory(config) if job.env_factory is not None else build_env(config)
 
 
-def _save_seed_checkpoint(
-    out: Path,
+def _seed_payload(
     config: RunConfig,
     seed: int,
-    learner: ActorCritic,
+    learner_state: dict[str, Any],
     rows: list[list[Any]],
     evals: list[list[Any]],
+    eval_learners: list[dict[str, Any] | None],
     wall: float,
-) -> None:
-    payload = {
+) -> dict[str, Any]:
+    return {
         "kind": CHECKPOINT_KIND,
         "version": CHECKPOINT_VERSION,
         "seed": seed,
-        "episode": learner.episode,
-        "learner": learner.state_dict(),
+        "episode": learner_state["episode"],
+        "learner": learner_state,
         "run": config.to_dict(),
         "metrics": {"columns": list(METRICS_COLUMNS), "rows": rows},
         "evals": {"columns": list(EVAL_COLUMNS), "rows": evals},
+        "eval_learners": eval_learners,
         "train_wall_seconds": wall,
         "written": datetime.now().isoformat(timespec="seconds"),
     }
+
+
+def _save_seed_checkpoint(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
+    payload = _seed_payload(
+        config, seed, st.learner.state_dict(), st.rows, st.evals, st.eval_learners, st.wall
+    )
     save_checkpoint(checkpoint_path(out, seed), payload)
+
+
+def _write_best(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
+    """seed_N/best.npz and best_eval.json (hoapcom.best_policy) from the kept evaluations."""
+    i = select_best(st.evals, st.eval_learners)
+    path = best_path(out, seed)
+    if i is None:
+        path.unlink(missing_ok=True)  # a stale one, e.g. from before a change of eval_every
+    else:
+        p = best_parts(st.rows, st.evals, st.eval_learners, i)
+        save_checkpoint(
+            path,
+            _seed_payload(
+                config, seed, p["learner"], p["rows"], p["evals"], p["eval_learners"], p["wall"]
+            ),
+        )
+    n = sum(s is not None for s in st.eval_learners)
+    write_best_eval(out, seed, None if i is None else st.evals[i], n)
 
 
 def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
@@ -241,7 +294,8 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
     sdir = seed_dir(out, seed)
     sdir.mkdir(parents=True, exist_ok=True)
     with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
-        learner, rows, evals, wall = _load_seed_state(out, config, seed)
+        st = _load_seed_state(out, config, seed)
+        learner, rows, evals = st.learner, st.rows, st.evals
         # The live logs restart from the checkpoint: rows after it are replayed identically.
         log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
@@ -269,7 +323,7 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
                         learner.abort_episode()
                         raise
                     dt = time.perf_counter() - t0
-                    wall += dt
+                    st.wall += dt
                     outcome = _outcome_dict(lenv)
                     row = _metrics_row(seed, idx, stats.episode_return, stats.n_steps, outcome, dt)
                     rows.append(row)
@@ -277,12 +331,13 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
                     log.flush()
                     if config.eval_every and (idx + 1) % config.eval_every == 0:
                         evals.append(_periodic_eval(env, learner, scaler, seed, idx + 1))
+                        st.eval_learners.append(learner.state_dict())
                         with eval_path.open("a", newline="") as ef:
                             csv.writer(ef, lineterminator="\n").writerow(
                                 [fmt_cell(v) for v in evals[-1]]
                             )
                     if (idx + 1) % config.checkpoint_every == 0 or idx + 1 == config.episodes:
-                        _save_seed_checkpoint(out, config, seed, learner, rows, evals, wall)
+                        _save_seed_checkpoint(out, config, seed, st)
                     report(
                         (
                             "episode",
@@ -296,6 +351,8 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
                     )
                     if job.on_episode is not None:
                         job.on_episode(seed, idx)
+            if config.eval_every:
+                _write_best(out, config, seed, st)
             if job.evaluate and not final_eval_done(final_path, learner.episode, config):
                 o, traj = rollout(env, LearnedPolicy(learner, scaler))
                 write_json_atomic(

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.best_policy import best_summary
 from hoapcom.config import RunConfig
 from hoapcom.evaluate import OUTCOME_KEYS, finite_json, read_seed_checkpoint
 from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
@@ -86,6 +87,9 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
                 ),
                 default=None,
             ),
+            "best_evaluated_policy": best_summary(out, config.seeds, b)
+            if config.eval_every
+            else None,
             "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
             "episodes": config.episodes,
             "seeds": list(config.seeds),
@@ -114,6 +118,16 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         "seeds   (paper 0.085 +- 0.005)"
     )
     print(f"  ratio                    {f(s.get('ratio'), '.2f')}   (paper 2.3)")
+    best = s.get("best_evaluated_policy")
+    if best:
+        missing = best.get("seeds_without_a_standing_evaluation") or []
+        eps = [v["episode"] for v in best["per_seed"].values() if v is not None]
+        print(
+            f"  best standing evaluation {f(best.get('momentum_mean'), '.4f')} +- "
+            f"{f(best.get('momentum_std'), '.4f')} kg m/s, ratio {f(best.get('ratio'), '.2f')} "
+            f"(seed_N/best.npz, episodes {eps}"
+            f"{f'; no standing evaluation: seeds {missing}' if missing else ''})"
+        )
     print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "

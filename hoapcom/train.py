@@ -18,6 +18,8 @@ to the learner (:class:`learn.ActorCritic`, states in box units) through
     OUT/seed_N/final_eval.json  the deterministic policy's outcome and trajectory
     OUT/seed_N/evals.csv     periodic deterministic evaluations (run.eval_every > 0): momentum,
                              fell/jumped/hit, ZMP margin, foot tilt and slip of each
+    OUT/seed_N/best.npz      the checkpoint of the best evaluation that stood (run.eval_every >
+                             0; hoapcom.best_policy), with OUT/seed_N/best_eval.json its row
 
 Usage::
 
@@ -37,7 +39,7 @@ eval_every, the analysis settings).
 The job is in four modules: this one (scheduling, progress bar, the run, the CLI),
 :mod:`hoapcom.seed_worker` (one seed or the baseline, in-process or in a spawned worker),
 :mod:`hoapcom.run_folder` (paths, CSV, atomic files, locks, exit codes) and
-:mod:`hoapcom.summary` (``summary.json``).
+:mod:`hoapcom.summary` (``summary.json``), with :mod:`hoapcom.best_policy` (``best.npz``).
 
 Exit codes: 0 done; 2 bad configuration or usage; 3 missing / corrupt checkpoint or run folder;
 4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
