@@ -102,7 +102,8 @@ class RunConfig:
     checkpoint_every: int = 50  # choose: episodes between checkpoints (~4 min of one core);
     #   an interruption loses at most this many episodes; one checkpoint is ~20 kB
     eval_every: int = 0  # choose: every N episodes also run the deterministic policy (no
-    #   exploration, no learning: does not change the result) into evals.csv; 0 = off
+    #   exploration, no learning: does not change the result) into evals.csv, keeping the
+    #   best one that stood as seed_N/best.npz (hoapcom.best_policy); 0 = off
     state_x_range_m: tuple[float, float] = (-0.047, 0.047)  # choose (METHOD.md 6): CoM x [m]
     #   relative to the support-polygon centre mapped onto the learner's box (-1, 0). The HOAP-2
     #   sole is 0.094 m long, so this is the reachable range (the polygon's x extent).
