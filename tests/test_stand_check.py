@@ -91,3 +91,20 @@ def test_a_folder_without_checkpoints_is_a_clear_error(tmp_path: Path) -> None:
     res = _tool(str(tmp_path / "o.jsonl"), str(tmp_path))
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "no seed_N/checkpoint.npz" in res.stderr
+
+
+def test_best_npz_is_played_with_checkpoint_best(tmp_path: Path) -> None:
+    """--checkpoint best.npz plays seed_N/best.npz, and says so when a seed has none."""
+    run = tmp_path / "run"
+    (run / "seed_0").mkdir(parents=True)
+    shutil.copy(CHECKPOINT, run / "seed_0" / "checkpoint.npz")
+    res = _tool(str(tmp_path / "o.jsonl"), str(run), "--checkpoint", "best.npz")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "no seed_N/best.npz" in res.stderr and "run.eval_every" in res.stderr
+    (run / "seed_0" / "checkpoint.npz").rename(run / "seed_0" / "best.npz")
+    out = tmp_path / "stand.jsonl"
+    res = _tool(str(out), str(run), "--checkpoint", "best.npz", "--recovery", "0.5")
+    assert res.returncode == 0, res.stderr
+    (row,) = [json.loads(line) for line in out.read_text().splitlines()]
+    assert row["checkpoint"] == "best.npz"
+    assert row["episode"] == read_seed_checkpoint(CHECKPOINT).episode

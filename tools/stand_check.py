@@ -1,7 +1,8 @@
 """Does a trained policy leave the robot standing? Play each seed's final checkpoint with the
 recovery stand after the episode (``sim.recovery_time``) and write one JSON line per seed.
 
-Usage: python tools/stand_check.py OUT.jsonl RUN [RUN ...] [--recovery SECONDS] [--set ...]
+Usage: python tools/stand_check.py OUT.jsonl RUN [RUN ...] [--recovery SECONDS]
+       [--checkpoint best.npz] [--set ...]
 
 The paper's episode ends at ``sim.episode_length`` (4.5 s), about 0.7 s after the hit; a policy
 can end it with the CoM thrown past the toe edge and get no fall. Here each
@@ -12,6 +13,8 @@ stand does not change) and the linear-inverted-pendulum capture point ``x + v / 
 CoM at the end of the episode (``omega = sqrt(g / z_com)``, v from the last 50 ms): past the toe
 edge, no ankle strategy can stop it. ``--set`` (and ``--config``) change the sim or balance
 settings on top of each run's configuration, as in ``python -m hoapcom.evaluate``.
+``--checkpoint best.npz`` plays each seed's best standing evaluation (``hoapcom.best_policy``)
+instead of its final checkpoint.
 """
 
 import argparse
@@ -37,6 +40,13 @@ from sim.episode import run_episode
 ap = argparse.ArgumentParser(prog="python tools/stand_check.py")
 ap.add_argument("out", type=Path, help="JSON-lines file, one line per seed (appended)")
 ap.add_argument("runs", type=Path, nargs="+", help="run folders with seed_N/checkpoint.npz")
+ap.add_argument(
+    "--checkpoint",
+    default="checkpoint.npz",
+    metavar="NAME",
+    help="which file of each seed_N/ to play: checkpoint.npz (default, the final policy) or "
+    "best.npz (the best standing evaluation)",
+)
 ap.add_argument("--recovery", type=float, default=1.0, metavar="SECONDS", help="default 1")
 add_config_arguments(ap, "TOML applied on top of each run's configuration", "sim.fall_margin=0.02")
 args = ap.parse_args()
@@ -44,9 +54,12 @@ if not (math.isfinite(args.recovery) and args.recovery > 0):
     ap.error(f"--recovery {args.recovery}: give a positive number of seconds")
 jobs = []
 for run in args.runs:
-    paths = sorted(run.glob("seed_*/checkpoint.npz"))
+    paths = sorted(run.glob(f"seed_*/{args.checkpoint}"))
     if not paths:
-        ap.error(f"{run}: no seed_N/checkpoint.npz in it (give a hoapcom.train run folder)")
+        hint = "" if args.checkpoint == "checkpoint.npz" else "; best.npz needs run.eval_every > 0"
+        ap.error(
+            f"{run}: no seed_N/{args.checkpoint} in it (give a hoapcom.train run folder{hint})"
+        )
     jobs += [(run, p) for p in paths]
 BAD_INPUT: tuple[type[Exception], ...] = (*USER_ERRORS, CheckpointError)
 overrides = [*args.overrides, f"sim.recovery_time={args.recovery}"]
@@ -72,6 +85,7 @@ for run, path in jobs:
         "run": str(run),
         "seed": ckpt.seed,
         "episode": ckpt.episode,
+        "checkpoint": path.name,
         "recovery_time": args.recovery,
         "momentum": out.momentum,
         "stands": not (out.fell or out.jumped),
