@@ -19,7 +19,7 @@ import pinocchio as pin
 import pybullet as pb
 
 from hoapcom.kinematics import Kinematics
-from hoapcom.robot import Robot, load_hoap2
+from hoapcom.robot import GRAVITY, Robot, load_hoap2
 from sim.config import SimConfig
 
 # collision groups (bit masks)
@@ -56,7 +56,7 @@ class World:
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         c = self.client
         pb.resetSimulation(physicsClientId=c)
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setGravity(0, 0, -GRAVITY, physicsClientId=c)
         # "position": PyBullet's position servos; one stepSimulation per control tick, split into
         # `substeps` physics steps inside Bullet. "pd_torque": our PD evaluated at every physics
         # step from Python, so stepSimulation advances one physics step.
@@ -151,7 +151,7 @@ class World:
         self.ball_released = False
         pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=c)
         self._ball_lift = (
-            [0.0, 0.0, cfg.ball_mass * 9.81] if cfg.ball_gravity_compensation else None
+            [0.0, 0.0, cfg.ball_mass * GRAVITY] if cfg.ball_gravity_compensation else None
         )
         # settle: hold the standing posture, the ball held in place, then snapshot
         self.set_targets(q0)

@@ -32,7 +32,7 @@ from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, veloc
 from hoapcom.control.zmp import SupportRegion
 from hoapcom.errors import ConfigError
 from hoapcom.kinematics import Kinematics
-from hoapcom.robot import Robot
+from hoapcom.robot import GRAVITY, Robot
 
 __all__ = ["BalanceConfig", "BalanceController", "TickOutput"]
 
@@ -66,7 +66,7 @@ def _load_numbers(obj: object, numbers: dict) -> None:
             d[k] = v
 
 
-G = 9.81
+G = GRAVITY  # m/s^2
 
 
 def _pos(name: str, v: float) -> None:

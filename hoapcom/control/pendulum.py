@@ -19,6 +19,7 @@ import numpy as np
 from hoapcom.control.zmp import SupportRegion
 from hoapcom.control.zmp import readonly_view as _readonly_view
 from hoapcom.errors import ConfigError
+from hoapcom.robot import GRAVITY
 
 __all__ = [
     "InvertedPendulumPid",
@@ -30,7 +31,7 @@ __all__ = [
 ]
 
 
-def capture_point(x: float, v: float, height: float, g: float = 9.81) -> float:
+def capture_point(x: float, v: float, height: float, g: float = GRAVITY) -> float:
     """LIP capture point ``x + v / w``, ``w = sqrt(g / height)`` [m], per axis.
 
     With the ZMP held there the CoM comes to rest over it; with the ZMP anywhere short of it

@@ -1,0 +1,24 @@
+"""sim.world: the simulated gravity is the controller's (one constant, hoapcom.robot.GRAVITY)."""
+
+from __future__ import annotations
+
+import math
+
+import pybullet as pb
+
+from hoapcom.control.balance import G
+from hoapcom.control.pendulum import capture_point
+from sim.world import World
+
+
+def test_the_world_falls_with_the_controllers_gravity() -> None:
+    world = World()
+    try:
+        p = pb.getPhysicsEngineParameters(physicsClientId=world.client)
+    finally:
+        world.close()
+    assert (p["gravityAccelerationX"], p["gravityAccelerationY"]) == (0.0, 0.0)
+    assert p["gravityAccelerationZ"] == -G
+    # the capture point's default g is the same: x + v sqrt(h / g)
+    assert capture_point(0.0, 1.0, G) == 1.0
+    assert capture_point(0.0, 1.0, 0.25) == math.sqrt(0.25 / G)
