@@ -14,7 +14,13 @@ from hoapcom.best_policy import best_summary
 from hoapcom.config import RunConfig
 from hoapcom.evaluate import OUTCOME_KEYS, finite_json, read_seed_checkpoint
 from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
-from hoapcom.run_folder import checkpoint_path, machine_info, read_sittings, seed_dir
+from hoapcom.run_folder import (
+    METRICS_COLUMNS,
+    checkpoint_path,
+    machine_info,
+    read_sittings,
+    seed_dir,
+)
 
 PAPER = {
     "baseline_momentum": 0.037,
@@ -53,6 +59,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     falls = sum(int(r[4]) for r in all_rows)
     jumps = sum(int(r[5]) for r in all_rows)
     both = sum(int(r[4] or r[5]) for r in all_rows)
+    late = falls_after_last_step(all_rows, config)
     sittings = read_sittings(out)
     wall_total = sum(float(s.get("elapsed_seconds", 0.0)) for s in sittings)
     final_ma = [float(moving_average(c, w)[-1]) for c in curves if c]
@@ -77,6 +84,11 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "fall_or_jump_share": both / n_ep if n_ep else None,
             "fall_or_jump_share_definition": "share of all training episodes (all seeds) ended "
             "by a fall or by both feet off the ground (reward -5)",
+            "fall_or_jump_after_last_step_share": late / n_ep if n_ep else None,
+            "fall_or_jump_after_last_step_share_definition": "share of all training episodes "
+            "ended by a fall or a jump with every learning step played (n_steps = "
+            "(sim.episode_length - sim.policy_start) / sim.learning_dt): in the stand after the "
+            "episode (sim.recovery_time > 0) or within the last learning step",
             "final_policy_falls": sum(bool(learned[s]["fell"]) for s in config.seeds),
             "final_policy_jumps": sum(bool(learned[s]["jumped"]) for s in config.seeds),
             "final_policy_zmp_margin_min": min(
@@ -101,6 +113,17 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "machine": machine_info(),
             "paper": PAPER,
         }
+    )
+
+
+def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
+    """Training episodes (metrics rows) that fell or jumped with every learning step played."""
+    sim = config.sim
+    full = round((sim.episode_length - sim.policy_start) / sim.learning_dt)
+    i_fell, i_jumped, i_steps = (METRICS_COLUMNS.index(c) for c in ("fell", "jumped", "n_steps"))
+    return sum(
+        bool(r[i_fell] or r[i_jumped]) and r[i_steps] is not None and int(r[i_steps]) >= full
+        for r in rows
     )
 
 
@@ -131,7 +154,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
-        f"{f(s.get('jump_share'), '.1%')};  final policies: {s.get('final_policy_falls')} "
+        f"{f(s.get('jump_share'), '.1%')} ({f(s.get('fall_or_jump_after_last_step_share'), '.1%')}"
+        " after the last learning step);  final policies: {s.get('final_policy_falls')} "
         f"falls, {s.get('final_policy_jumps')} jumps"
     )
     print(

@@ -1,0 +1,50 @@
+"""hoapcom.summary on a committed run folder: it rebuilds the committed summary.json, and the
+falls after the last learning step (the stand) are counted from the rows' step counts."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from hoapcom.config import RunConfig
+from hoapcom.summary import build_summary
+
+from .conftest import REPO
+
+# session 10's control: the demonstration learnt with the 1 s stand counted; 131 of its 400
+# training episodes fell, all but one of them after the 80th (last) learning step
+RUN = REPO / "docs" / "results" / "ftfit_stand"
+NEW_KEYS = {  # added after the folder was written (session 11)
+    "best_evaluated_policy",
+    "fall_or_jump_after_last_step_share",
+    "fall_or_jump_after_last_step_share_definition",
+}
+
+
+@pytest.fixture(scope="module")
+def rebuilt() -> dict:
+    config = RunConfig.from_dict(json.loads((RUN / "config.json").read_text()))
+    return build_summary(RUN, config)
+
+
+def test_the_committed_summary_is_rebuilt(rebuilt: dict) -> None:
+    committed = json.loads((RUN / "summary.json").read_text())
+    assert set(rebuilt) - set(committed) == NEW_KEYS
+    for key, value in committed.items():
+        if key != "machine":  # the machine that rebuilds it
+            assert rebuilt[key] == value, key
+
+
+def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:
+    with (RUN / "metrics.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    falls = [r for r in rows if r["fell"] == "1" or r["jumped"] == "1"]
+    late = [r for r in falls if r["n_steps"] == "80"]  # (4.5 s - 0.5 s) / 50 ms
+    assert (len(rows), len(falls), len(late)) == (400, 131, 130)
+    assert rebuilt["fall_or_jump_after_last_step_share"] == 130 / 400
+    assert rebuilt["fall_or_jump_share"] == 131 / 400
+    # no evaluation kept its learner in session 10: no best policy, and no mean over none
+    best = rebuilt["best_evaluated_policy"]
+    assert best["per_seed"] == {"0": None, "1": None} and best["momentum_mean"] is None
