@@ -2,7 +2,8 @@
 
 With ``run.eval_every > 0`` every periodic evaluation also keeps the learner state it played
 (``eval_learners`` in the seed checkpoint, one entry per ``evals.csv`` row). When the seed has
-trained its last episode, :func:`write_best` picks, among the evaluations that neither fell nor
+trained its last episode, the seed worker (:mod:`hoapcom.seed_worker`) picks, using
+:func:`select_best`, among the evaluations that neither fell nor
 jumped (with ``sim.recovery_time > 0`` the stand after the episode counts), the one with the
 largest ball momentum, the earliest on a tie, and writes
 
@@ -136,7 +137,8 @@ def best_summary(out: Path, seeds: tuple[int, ...], baseline: float | None) -> d
     return {
         "selection": BEST_SELECTION,
         "per_seed": per_seed,
-        "seeds_without_a_standing_evaluation": [s for s in seeds if per_seed[str(s)] is None],
+        # no evaluation stood, or none kept its learner (checkpoints from before session 11)
+        "seeds_without_best_policy": [s for s in seeds if per_seed[str(s)] is None],
         "momentum_mean": mean,
         "momentum_std": (statistics.pstdev(moms) if len(moms) > 1 else 0.0) if complete else None,
         "ratio": mean / baseline if mean is not None and baseline else None,

@@ -143,19 +143,19 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  ratio                    {f(s.get('ratio'), '.2f')}   (paper 2.3)")
     best = s.get("best_evaluated_policy")
     if best:
-        missing = best.get("seeds_without_a_standing_evaluation") or []
+        missing = best.get("seeds_without_best_policy") or []
         eps = [v["episode"] for v in best["per_seed"].values() if v is not None]
         print(
             f"  best standing evaluation {f(best.get('momentum_mean'), '.4f')} +- "
             f"{f(best.get('momentum_std'), '.4f')} kg m/s, ratio {f(best.get('ratio'), '.2f')} "
             f"(seed_N/best.npz, episodes {eps}"
-            f"{f'; no standing evaluation: seeds {missing}' if missing else ''})"
+            f"{f'; none for seeds {missing}' if missing else ''})"
         )
     print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
         f"{f(s.get('jump_share'), '.1%')} ({f(s.get('fall_or_jump_after_last_step_share'), '.1%')}"
-        " after the last learning step);  final policies: {s.get('final_policy_falls')} "
+        f" after the last learning step);  final policies: {s.get('final_policy_falls')} "
         f"falls, {s.get('final_policy_jumps')} jumps"
     )
     print(

@@ -56,7 +56,7 @@ def test_the_summary_block_needs_every_seed(tmp_path: Path) -> None:
     write_best_eval(tmp_path, 1, None, 3)
     b = best_summary(tmp_path, (0, 1), 0.04)
     assert b["per_seed"]["0"]["momentum"] == 0.08 and b["per_seed"]["1"] is None
-    assert b["seeds_without_a_standing_evaluation"] == [1]
+    assert b["seeds_without_best_policy"] == [1]
     assert b["momentum_mean"] is None and b["ratio"] is None  # not a mean over the survivors
     write_best_eval(tmp_path, 1, _row(2, 0.06), 3)
     b = best_summary(tmp_path, (0, 1), 0.04)

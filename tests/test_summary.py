@@ -48,3 +48,16 @@ def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:
     # no evaluation kept its learner in session 10: no best policy, and no mean over none
     best = rebuilt["best_evaluated_policy"]
     assert best["per_seed"] == {"0": None, "1": None} and best["momentum_mean"] is None
+
+
+def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
+    from hoapcom.summary import print_summary
+
+    print_summary(rebuilt, RUN)
+    text = capsys.readouterr().out
+    assert "{" not in text and "}" not in text  # no unformatted field
+    assert (
+        f"{rebuilt['learned_momentum_mean']:.4f} +- {rebuilt['learned_momentum_std']:.4f}" in text
+    )
+    assert "(32.5% after the last learning step);  final policies: 0 falls, 0 jumps" in text
+    assert "best standing evaluation n/a" in text and "none for seeds [0, 1]" in text
