@@ -73,7 +73,8 @@ def best_parts(
     learners: list[dict[str, Any] | None],
     index: int,
 ) -> dict[str, Any]:
-    """The pieces of the seed checkpoint at the episode of evaluation ``index``."""
+    """The pieces of the seed checkpoint at the episode of evaluation ``index``, as keyword
+    arguments of the seed worker's payload (learner_state, rows, evals, eval_learners, wall)."""
     state = learners[index]
     assert state is not None
     episode = int(state["episode"])
@@ -83,7 +84,7 @@ def best_parts(
             f"state (episode {episode}) or the {len(rows)} metrics rows"
         )
     return {
-        "learner": state,
+        "learner_state": state,
         "rows": rows[:episode],
         "evals": evals[: index + 1],
         "eval_learners": learners[: index + 1],

@@ -275,13 +275,8 @@ def _write_best(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
     if i is None:
         path.unlink(missing_ok=True)  # a stale one, e.g. from before a change of eval_every
     else:
-        p = best_parts(st.rows, st.evals, st.eval_learners, i)
-        save_checkpoint(
-            path,
-            _seed_payload(
-                config, seed, p["learner"], p["rows"], p["evals"], p["eval_learners"], p["wall"]
-            ),
-        )
+        parts = best_parts(st.rows, st.evals, st.eval_learners, i)
+        save_checkpoint(path, _seed_payload(config, seed, **parts))
     n = sum(s is not None for s in st.eval_learners)
     write_best_eval(out, seed, None if i is None else st.evals[i], n)
 
