@@ -132,14 +132,22 @@ def best_summary(out: Path, seeds: tuple[int, ...], baseline: float | None) -> d
                 for k in ("episode", "momentum", "foot_tilt_max_deg", "zmp_margin_min", "hit")
             }
         )
-    moms = [v["momentum"] for v in per_seed.values() if v is not None]
-    complete = len(moms) == len(seeds) and bool(moms)
-    mean = statistics.fmean(moms) if complete else None
     return {
         "selection": BEST_SELECTION,
         "per_seed": per_seed,
         # no evaluation stood, or none kept its learner (checkpoints from before session 11)
         "seeds_without_best_policy": [s for s in seeds if per_seed[str(s)] is None],
+        **seed_momentum_stats(per_seed, baseline),
+    }
+
+
+def seed_momentum_stats(per_seed: dict[str, Any], baseline: float | None) -> dict[str, Any]:
+    """momentum_mean, momentum_std (population) and ratio over the seeds' ``momentum``; all
+    None unless every seed has an entry (never a mean over the survivors)."""
+    moms = [float(v["momentum"]) for v in per_seed.values() if v is not None]
+    complete = len(moms) == len(per_seed) and bool(moms)
+    mean = statistics.fmean(moms) if complete else None
+    return {
         "momentum_mean": mean,
         "momentum_std": (statistics.pstdev(moms) if len(moms) > 1 else 0.0) if complete else None,
         "ratio": mean / baseline if mean is not None and baseline else None,

@@ -104,6 +104,10 @@ class RunConfig:
     eval_every: int = 0  # choose: every N episodes also run the deterministic policy (no
     #   exploration, no learning: does not change the result) into evals.csv, keeping the
     #   best one that stood as seed_N/best.npz (hoapcom.best_policy); 0 = off
+    average_tail: float = 0.5  # choose: with eval_every > 0, also play the policy whose theta is
+    #   the mean of the evaluations' theta over this last fraction of the seed's episodes, kept
+    #   as seed_N/averaged.npz (hoapcom.tail_average; tail averaging); 0 = off. Half: the usual
+    #   tail of iterate averaging. Does not change the learning.
     state_x_range_m: tuple[float, float] = (-0.047, 0.047)  # choose (METHOD.md 6): CoM x [m]
     #   relative to the support-polygon centre mapped onto the learner's box (-1, 0). The HOAP-2
     #   sole is 0.094 m long, so this is the reachable range (the polygon's x extent).
@@ -135,6 +139,9 @@ class RunConfig:
             _fail("checkpoint_every", self.checkpoint_every, "an integer >= 1 (episodes)")
         if not _is_int(self.eval_every) or self.eval_every < 0:
             _fail("eval_every", self.eval_every, "an integer >= 0 (episodes; 0 = off)")
+        if not _is_real(self.average_tail) or not 0.0 <= self.average_tail <= 1.0:
+            _fail("average_tail", self.average_tail, "a number in [0, 1] (a fraction; 0 = off)")
+        object.__setattr__(self, "average_tail", float(self.average_tail))
         rng = self.state_x_range_m
         if (
             not isinstance(rng, list | tuple)

@@ -54,6 +54,14 @@ from hoapcom.run_folder import (
     table_rows,
     write_text_atomic,
 )
+from hoapcom.tail_average import (
+    averaged_eval_done,
+    averaged_path,
+    averaged_state,
+    tail_applies,
+    tail_states,
+    write_averaged_eval,
+)
 from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
 
 
@@ -281,6 +289,26 @@ def _write_best(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
     write_best_eval(out, seed, None if i is None else st.evals[i], n)
 
 
+def _write_averaged(
+    out: Path, config: RunConfig, seed: int, st: SeedState, env: Any, scaler: Any
+) -> None:
+    """seed_N/averaged.npz and averaged_eval.json (hoapcom.tail_average), played on env."""
+    episode = st.learner.episode
+    states = tail_states(st.evals, st.eval_learners, episode, config.average_tail)
+    path = averaged_path(out, seed)
+    if not states:  # no evaluation in the tail, or none kept (checkpoints before session 11)
+        path.unlink(missing_ok=True)
+        write_averaged_eval(out, config, seed, episode, [], None, None)
+        return
+    avg = averaged_state(st.learner.state_dict(), states)
+    o, traj = rollout(env, LearnedPolicy(ActorCritic.from_state_dict(avg), scaler))
+    save_checkpoint(
+        path, _seed_payload(config, seed, avg, st.rows, st.evals, st.eval_learners, st.wall)
+    )
+    averaged = [int(s["episode"]) for s in states]
+    write_averaged_eval(out, config, seed, episode, averaged, finite_json(o), finite_json(traj))
+
+
 def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
     """Train seed job.seed to config.episodes from its checkpoint, then evaluate it."""
     config = RunConfig.from_dict(job.config, where="run config")
@@ -298,8 +326,9 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
             write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
         final_path = sdir / "final_eval.json"
         needs_eval = job.evaluate and not final_eval_done(final_path, learner.episode, config)
+        needs_avg = job.evaluate and not averaged_eval_done(out, seed, learner.episode, config)
         report(("start", seed, learner.episode))
-        if learner.episode >= config.episodes and not needs_eval:
+        if learner.episode >= config.episodes and not (needs_eval or needs_avg):
             return
         env = _make_env(job, config)
         try:
@@ -363,6 +392,12 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
                         }
                     ),
                 )
+            if (
+                job.evaluate
+                and tail_applies(config)
+                and not averaged_eval_done(out, seed, learner.episode, config)
+            ):
+                _write_averaged(out, config, seed, st, env, scaler)
         finally:
             env.close()
 

@@ -21,6 +21,7 @@ from hoapcom.run_folder import (
     read_sittings,
     seed_dir,
 )
+from hoapcom.tail_average import averaged_summary, tail_applies
 
 PAPER = {
     "baseline_momentum": 0.037,
@@ -102,6 +103,9 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "best_evaluated_policy": best_summary(out, config.seeds, b)
             if config.eval_every
             else None,
+            "tail_averaged_policy": averaged_summary(out, config.seeds, b)
+            if tail_applies(config)
+            else None,
             "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
             "episodes": config.episodes,
             "seeds": list(config.seeds),
@@ -149,6 +153,15 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
             f"  best standing evaluation {f(best.get('momentum_mean'), '.4f')} +- "
             f"{f(best.get('momentum_std'), '.4f')} kg m/s, ratio {f(best.get('ratio'), '.2f')} "
             f"(seed_N/best.npz, episodes {eps}"
+            f"{f'; none for seeds {missing}' if missing else ''})"
+        )
+    avg = s.get("tail_averaged_policy")
+    if avg:
+        missing = avg.get("seeds_without_averaged_policy") or []
+        print(
+            f"  tail-averaged policy     {f(avg.get('momentum_mean'), '.4f')} +- "
+            f"{f(avg.get('momentum_std'), '.4f')} kg m/s, ratio {f(avg.get('ratio'), '.2f')}, "
+            f"{avg.get('falls')} falls, {avg.get('jumps')} jumps (seed_N/averaged.npz"
             f"{f'; none for seeds {missing}' if missing else ''})"
         )
     print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")

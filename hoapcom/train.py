@@ -20,6 +20,8 @@ to the learner (:class:`learn.ActorCritic`, states in box units) through
                              fell/jumped/hit, ZMP margin, foot tilt and slip of each
     OUT/seed_N/best.npz      the checkpoint of the best evaluation that stood (run.eval_every >
                              0; hoapcom.best_policy), with OUT/seed_N/best_eval.json its row
+    OUT/seed_N/averaged.npz  the tail-averaged policy (run.eval_every > 0, run.average_tail >
+                             0; hoapcom.tail_average), with OUT/seed_N/averaged_eval.json its play
 
 Usage::
 
@@ -39,7 +41,8 @@ eval_every, the analysis settings).
 The job is in four modules: this one (scheduling, progress bar, the run, the CLI),
 :mod:`hoapcom.seed_worker` (one seed or the baseline, in-process or in a spawned worker),
 :mod:`hoapcom.run_folder` (paths, CSV, atomic files, locks, exit codes) and
-:mod:`hoapcom.summary` (``summary.json``), with :mod:`hoapcom.best_policy` (``best.npz``).
+:mod:`hoapcom.summary` (``summary.json``), with :mod:`hoapcom.best_policy` (``best.npz``) and
+:mod:`hoapcom.tail_average` (``averaged.npz``).
 
 Exit codes: 0 done; 2 bad configuration or usage; 3 missing / corrupt checkpoint or run folder;
 4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
@@ -103,6 +106,7 @@ from hoapcom.seed_worker import (
     worker_main,
 )
 from hoapcom.summary import build_summary, print_summary
+from hoapcom.tail_average import averaged_eval_done
 from learn import CheckpointError, DivergenceError, LearnError
 
 __all__ = [
@@ -315,7 +319,9 @@ def _seed_done(out: Path, config: RunConfig, seed: int, evaluate: bool) -> tuple
     ck = read_seed_checkpoint(path)
     check_checkpoint(ck, config, seed)
     done = ck.episode >= config.episodes and (
-        not evaluate or final_eval_done(seed_dir(out, seed) / "final_eval.json", ck.episode, config)
+        not evaluate
+        or final_eval_done(seed_dir(out, seed) / "final_eval.json", ck.episode, config)
+        and averaged_eval_done(out, seed, ck.episode, config)
     )
     return ck.episode, done
 

@@ -20,6 +20,7 @@ NEW_KEYS = {  # added after the folder was written (session 11)
     "best_evaluated_policy",
     "fall_or_jump_after_last_step_share",
     "fall_or_jump_after_last_step_share_definition",
+    "tail_averaged_policy",  # session 12
 }
 
 
@@ -48,6 +49,8 @@ def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:
     # no evaluation kept its learner in session 10: no best policy, and no mean over none
     best = rebuilt["best_evaluated_policy"]
     assert best["per_seed"] == {"0": None, "1": None} and best["momentum_mean"] is None
+    avg = rebuilt["tail_averaged_policy"]  # nor a tail-averaged one
+    assert avg["seeds_without_averaged_policy"] == [0, 1] and avg["ratio"] is None
 
 
 def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
