@@ -14,7 +14,8 @@ CoM at the end of the episode (``omega = sqrt(g / z_com)``, v from the last 50 m
 edge, no ankle strategy can stop it. ``--set`` (and ``--config``) change the sim or balance
 settings on top of each run's configuration, as in ``python -m hoapcom.evaluate``.
 ``--checkpoint best.npz`` plays each seed's best standing evaluation (``hoapcom.best_policy``)
-instead of its final checkpoint.
+instead of its final checkpoint, ``--checkpoint averaged.npz`` its tail-averaged policy
+(``hoapcom.tail_average``).
 """
 
 import argparse
@@ -44,8 +45,8 @@ ap.add_argument(
     "--checkpoint",
     default="checkpoint.npz",
     metavar="NAME",
-    help="which file of each seed_N/ to play: checkpoint.npz (default, the final policy) or "
-    "best.npz (the best standing evaluation)",
+    help="which file of each seed_N/ to play: checkpoint.npz (default, the final policy), "
+    "best.npz (the best standing evaluation) or averaged.npz (the tail-averaged policy)",
 )
 ap.add_argument("--recovery", type=float, default=1.0, metavar="SECONDS", help="default 1")
 add_config_arguments(ap, "TOML applied on top of each run's configuration", "sim.fall_margin=0.02")
@@ -56,7 +57,11 @@ jobs = []
 for run in args.runs:
     paths = sorted(run.glob(f"seed_*/{args.checkpoint}"))
     if not paths:
-        hint = "" if args.checkpoint == "checkpoint.npz" else "; best.npz needs run.eval_every > 0"
+        hint = (
+            ""
+            if args.checkpoint == "checkpoint.npz"
+            else "; best.npz and averaged.npz need run.eval_every > 0"
+        )
         ap.error(
             f"{run}: no seed_N/{args.checkpoint} in it (give a hoapcom.train run folder{hint})"
         )
