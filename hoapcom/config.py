@@ -62,7 +62,9 @@ PAPER_SNAPSHOT_TIMES: tuple[float, ...] = (1.832, 2.868, 3.492, 3.705, 3.858)
 SECTIONS = ("run", "learner", "sim", "balance")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
 RESULT_SECTIONS = ("learner", "sim", "balance")
-RESULT_RUN_FIELDS = ("state_x_range_m", "init_from")
+RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
+# which file of the init_from run's seed_N/ a second phase starts from
+INIT_POLICIES = ("checkpoint.npz", "averaged.npz", "best.npz")
 
 
 class RunConfigError(ConfigError):
@@ -119,6 +121,9 @@ class RunConfig:
     #   weights of its seed_N/checkpoint.npz there (a second learning phase with other learner
     #   settings, e.g. a smaller sigma), counting its own episodes from 0; "" = from zero (paper).
     #   A relative path is taken from the working directory.
+    init_policy: str = "checkpoint.npz"  # choose: which of the init_from run's seed_N/ files to
+    #   start from: checkpoint.npz (its final policy), averaged.npz (its tail-averaged policy,
+    #   hoapcom.tail_average) or best.npz (its best standing evaluation, hoapcom.best_policy)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
@@ -167,6 +172,8 @@ class RunConfig:
         object.__setattr__(self, "snapshot_times", tuple(float(t) for t in times))
         if not isinstance(self.init_from, str):
             _fail("init_from", self.init_from, 'a run folder path as a string ("" = from zero)')
+        if self.init_policy not in INIT_POLICIES:
+            _fail("init_policy", self.init_policy, f"one of {', '.join(INIT_POLICIES)}")
         for name, cls in (
             ("learner", LearnerConfig),
             ("sim", SimConfig),

@@ -94,15 +94,25 @@ class Job:
 
 
 def read_init_source(config: RunConfig, seed: int) -> SeedCheckpoint:
-    """The checkpoint ``run.init_from`` names for ``seed``, checked (CheckpointError if unusable).
+    """The checkpoint ``run.init_from`` and ``run.init_policy`` name for ``seed``, checked
+    (CheckpointError if unusable).
 
     Its learner must have the same basis and the same CoM-x scaling: the weights mean
     something else under other features.
     """
     folder = Path(config.init_from)
-    path = checkpoint_path(folder, seed)
+    path = seed_dir(folder, seed) / config.init_policy
     if not path.is_file():
-        what = "no such folder" if not folder.is_dir() else f"no {path.relative_to(folder)} there"
+        if not folder.is_dir():
+            what = "no such folder"
+        elif config.init_policy != "checkpoint.npz" and checkpoint_path(folder, seed).is_file():
+            what = (
+                f"no {path.relative_to(folder)} there (that run has no {config.init_policy}: "
+                'it needs run.eval_every > 0; run.init_policy = "checkpoint.npz" starts from '
+                "its final policy)"
+            )
+        else:
+            what = f"no {path.relative_to(folder)} there"
         raise CheckpointError(
             f"run.init_from = {config.init_from!r}: {what}. Give the folder of a finished "
             f'training run that has seed {seed}, or run.init_from = "" to start from zero'

@@ -183,3 +183,34 @@ def test_a_finished_run_gets_its_average_on_resume(run_t: Path, tmp_path: Path) 
     assert got["averaged_episodes"] == [1, 2, 3, 4] and got["average_tail"] == 1.0
     s = json.loads((out / "summary.json").read_text())["tail_averaged_policy"]
     assert s["per_seed"]["0"]["averaged_episodes"] == [1, 2, 3, 4]
+
+
+# ------------------------------------------------------------------------------ a next phase
+def test_a_second_phase_starts_from_the_averaged_policy(run_t: Path, tmp_path: Path) -> None:
+    """run.init_policy = "averaged.npz": the next phase's learner starts from the mean theta."""
+    from hoapcom.seed_worker import _new_learner
+
+    src = json.dumps(str(run_t))
+    learner = _new_learner(
+        _short_config(f"run.init_from={src}", 'run.init_policy="averaged.npz"'), 0
+    )
+    avg = read_seed_checkpoint(run_t / "seed_0" / "averaged.npz").learner_state
+    assert learner.episode == 0 and learner.theta.tobytes() == avg["theta"].tobytes()
+    final = _new_learner(_short_config(f"run.init_from={src}"), 0)  # the default: final
+    assert not np.array_equal(final.theta, learner.theta)
+    with pytest.raises(RunConfigError, match=r"init_policy = 'last.npz'.*averaged\.npz"):
+        _short_config('run.init_policy="last.npz"')
+
+
+def test_a_source_without_the_averaged_policy_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "plain"  # trained without evaluations: no averaged.npz
+    train.run_training(_short_config("run.episodes=1"), src, progress=False, figures=False)
+    args = ["--out", str(tmp_path / "x"), "--no-progress", "--init-from", str(src)]
+    for s in ("run.episodes=1", "run.seeds=[0]", 'run.init_policy="averaged.npz"'):
+        args += ["--set", s]
+    assert train.main(args) == 3
+    err = capsys.readouterr().err
+    assert "no seed_0/averaged.npz there" in err and "run.eval_every > 0" in err
+    assert "Traceback" not in err
