@@ -8,8 +8,8 @@ jumped (with ``sim.recovery_time > 0`` the stand after the episode counts), the 
 largest ball momentum, the earliest on a tie, and writes
 
 - ``seed_N/best.npz``: a seed checkpoint at that episode, exactly the one the run would have
-  written there (``python -m hoapcom.evaluate --policy seed_N/best.npz`` plays it,
-  ``run.init_from`` cannot take it: it reads ``checkpoint.npz``);
+  written there (``python -m hoapcom.evaluate --policy seed_N/best.npz`` plays it; a next
+  phase starts from it with ``run.init_from = RUN`` and ``run.init_policy = "best.npz"``);
 - ``seed_N/best_eval.json``: that evaluation's row and the selection rule (the episode is
   null when no evaluation stood; then there is no ``best.npz``).
 

@@ -11,7 +11,8 @@ its ``E`` episodes also gets
   the mean of the theta of the kept evaluations at episodes ``e > (1 - f) E`` (the critic w,
   the episode count and the generator stay the final learner's: only theta acts in a
   deterministic play). ``python -m hoapcom.evaluate --policy seed_N/averaged.npz`` plays it;
-  ``run.init_from`` does not read it (it reads ``checkpoint.npz``);
+  a next phase starts from it with ``run.init_from = RUN`` and
+  ``run.init_policy = "averaged.npz"``;
 - ``seed_N/averaged_eval.json``: that policy's deterministic outcome (the stand after the
   episode included when ``sim.recovery_time > 0``) and trajectory, the averaged episodes and
   the rule.
