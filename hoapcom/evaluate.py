@@ -211,6 +211,18 @@ def read_seed_checkpoint(path: str | os.PathLike[str]) -> SeedCheckpoint:
 
 
 # ------------------------------------------------------------------------------ files
+def read_play_record(path: Path, episode: int, config: RunConfig) -> dict[str, Any] | None:
+    """A play's JSON written by a run (final_eval.json, averaged_eval.json), or None if it is
+    missing, unreadable, or for another episode count or other sim settings."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(d, dict) or d.get("episode") != episode:
+        return None
+    return d if d.get("sim") == json.loads(json.dumps(config.sim.to_dict())) else None
+
+
 def write_json_atomic(path: Path, obj: Any) -> None:
     """Write obj as indented JSON to path via a temp file and os.replace."""
     path.parent.mkdir(parents=True, exist_ok=True)

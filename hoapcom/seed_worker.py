@@ -9,7 +9,6 @@ the whole run. :func:`worker_main` is the entry point of a spawned worker proces
 from __future__ import annotations
 
 import csv
-import json
 import os
 import signal
 import time
@@ -39,6 +38,7 @@ from hoapcom.evaluate import (
     finite_json,
     make_scaler,
     plain_values,
+    read_play_record,
     read_seed_checkpoint,
     rollout,
     write_json_atomic,
@@ -58,7 +58,6 @@ from hoapcom.tail_average import (
     averaged_eval_done,
     averaged_path,
     averaged_state,
-    tail_applies,
     tail_states,
     write_averaged_eval,
 )
@@ -402,26 +401,14 @@ def _train_seed(job: Job, report: Callable[[tuple], None]) -> None:
                         }
                     ),
                 )
-            if (
-                job.evaluate
-                and tail_applies(config)
-                and not averaged_eval_done(out, seed, learner.episode, config)
-            ):
+            if job.evaluate and not averaged_eval_done(out, seed, learner.episode, config):
                 _write_averaged(out, config, seed, st, env, scaler)
         finally:
             env.close()
 
 
 def final_eval_done(path: Path, episode: int, config: RunConfig) -> bool:
-    if not path.is_file():
-        return False
-    try:
-        d = json.loads(path.read_text())
-        return d.get("episode") == episode and d.get("sim") == json.loads(
-            json.dumps(config.sim.to_dict())
-        )
-    except (OSError, ValueError):
-        return False
+    return read_play_record(path, episode, config) is not None
 
 
 def _periodic_eval(env: Any, learner: ActorCritic, scaler: Any, seed: int, episode: int) -> list:

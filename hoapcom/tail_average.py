@@ -34,7 +34,7 @@ import numpy as np
 
 from hoapcom.best_policy import seed_momentum_stats
 from hoapcom.config import RunConfig
-from hoapcom.evaluate import write_json_atomic
+from hoapcom.evaluate import read_play_record, write_json_atomic
 from hoapcom.run_folder import EVAL_COLUMNS, seed_dir
 
 AVERAGE_RULE = (
@@ -132,18 +132,15 @@ def read_averaged_eval(out: Path, seed: int) -> dict[str, Any] | None:
 
 
 def averaged_eval_done(out: Path, seed: int, episode: int, config: RunConfig) -> bool:
-    """Whether averaged_eval.json is there for this episode count and these settings."""
+    """Whether averaged_eval.json is there for this episode count and these settings (always
+    True when the run keeps no averaged policy)."""
     if not tail_applies(config):
         return True
-    d = read_averaged_eval(out, seed)
-    if d is None:
-        return False
-    want = json.loads(json.dumps(config.sim.to_dict()))
+    d = read_play_record(averaged_eval_path(out, seed), episode, config)
     return (
-        d.get("episode") == episode
+        d is not None
         and d.get("average_tail") == config.average_tail
         and d.get("eval_every") == config.eval_every
-        and d.get("sim") == want
     )
 
 
