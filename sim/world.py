@@ -315,24 +315,36 @@ class World:
             self._apply_pushes()
             pb.stepSimulation(physicsClientId=c)
         else:
+            # The PD servo at every physics step, in plain Python floats over per-joint tuples:
+            # one read and one write per step, and the same IEEE operations in the same order
+            # as the numpy form tau = kp (q_t + s v_t - q) + kd (v_t - v), clipped to the
+            # effort limit, so the torques are identical to the last bit (without numpy's
+            # per-call overhead on 21-element arrays).
             cfg = self.config
-            body, ids, n = self.body, self.joint_ids, self._n_movable
-            kp, kd, eff = cfg.pd_kp, self._kd_pb, self._effort_pb
-            dt = cfg.physics_dt
-            for k in range(self._inner):
-                st = pb.getJointStates(body, ids, physicsClientId=c)
-                q = np.fromiter((s[0] for s in st), float, n)
-                v = np.fromiter((s[1] for s in st), float, n)
-                # targets move with the commanded velocity inside the tick
-                tau = kp * (self._targets + (k * dt) * self._target_vel - q)
-                tau += kd * (self._target_vel - v)
-                np.clip(tau, -eff, eff, out=tau)
-                pb.setJointMotorControlArray(
-                    body, ids, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c
+            body, ids = self.body, self.joint_ids
+            kp, dt = cfg.pd_kp, cfg.physics_dt
+            servo = tuple(
+                zip(
+                    self._targets.tolist(),
+                    self._target_vel.tolist(),
+                    self._kd_pb.tolist(),
+                    self._effort_pb.tolist(),
+                    strict=True,
                 )
+            )
+            get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
+            torque, step = pb.TORQUE_CONTROL, pb.stepSimulation
+            for k in range(self._inner):
+                s = k * dt  # targets move with the commanded velocity inside the tick
+                st = get_states(body, ids, physicsClientId=c)
+                tau = [
+                    min(max(kp * (qt + s * vt - js[0]) + kd * (vt - js[1]), -e), e)
+                    for (qt, vt, kd, e), js in zip(servo, st, strict=True)
+                ]
+                set_motors(body, ids, torque, forces=tau, physicsClientId=c)
                 self._hold_ball()
                 self._apply_pushes()
-                pb.stepSimulation(physicsClientId=c)
+                step(physicsClientId=c)
         self._pushes.clear()
         self.t += self.config.control_dt
 
