@@ -1,12 +1,17 @@
-"""Policy-gradient learner of the CoM velocity: basis features, Gaussian policy, actor-critic.
+"""Learners of the CoM velocity: basis features, policies, the actor-critic and episodic search.
 
-Depends on numpy alone; it sees the simulator only through :class:`EpisodicEnv`.
+The paper's per-step actor-critic (:class:`ActorCritic`) sees the simulator through
+:class:`EpisodicEnv`; the episodic learners (:class:`PGPE`, :class:`CMAES`, behind
+:class:`EpisodicLearner`'s ask/tell) see only the returns of the candidates they propose.
+Depends on numpy, and on ``cma`` for CMA-ES.
 """
 
 from learn.actor_critic import ActorCritic
 from learn.basis import AffineStateScaler, GaussianBasis
 from learn.checkpoint import load_checkpoint, rng_from_state, rng_state, save_checkpoint
-from learn.config import LearnerConfig
+from learn.cmaes import CMAES
+from learn.config import EPISODIC_KINDS, LEARNER_KINDS, LearnerConfig
+from learn.episodic import EpisodicLearner, centered_ranks
 from learn.errors import (
     CheckpointError,
     DivergenceError,
@@ -16,22 +21,33 @@ from learn.errors import (
 )
 from learn.fit import fit_weights
 from learn.interface import EpisodeStats, EpisodicEnv
-from learn.policy import GaussianPolicy
+from learn.learners import episodic_learner_from_state, make_episodic_learner
+from learn.pgpe import PGPE
+from learn.policy import DeterministicPolicy, GaussianPolicy
 
 __all__ = [
+    "CMAES",
+    "EPISODIC_KINDS",
+    "LEARNER_KINDS",
+    "PGPE",
     "ActorCritic",
     "AffineStateScaler",
     "CheckpointError",
+    "DeterministicPolicy",
     "DivergenceError",
     "EpisodeStats",
     "EpisodicEnv",
+    "EpisodicLearner",
     "GaussianBasis",
     "GaussianPolicy",
     "LearnConfigError",
     "LearnError",
     "LearnerConfig",
     "StateError",
+    "centered_ranks",
+    "episodic_learner_from_state",
     "fit_weights",
+    "make_episodic_learner",
     "load_checkpoint",
     "rng_from_state",
     "rng_state",

@@ -20,6 +20,12 @@ _INT = (int, np.integer)
 _REAL = (int, float, np.integer, np.floating)
 
 
+#: learner.kind: the paper's actor-critic, or an episodic learner (learn.episodic)
+LEARNER_KINDS = ("actor_critic", "pgpe", "cmaes")
+EPISODIC_KINDS = ("pgpe", "cmaes")
+COVARIANCES = ("auto", "full", "diagonal")  # learn.cmaes
+SHAPINGS = ("ranks", "baseline")  # learn.pgpe
+
 # The fields that define the features: weights trained under one value of these mean something
 # else under another (ActorCritic.warm_start from another run needs them equal).
 BASIS_FIELDS = (
@@ -74,6 +80,26 @@ class LearnerConfig:
     #   0 = the actor is frozen and only the critic learns (policy evaluation: it gives a
     #   warm-started policy, e.g. a fitted demonstration, its critic before it learns)
     use_critic: bool = True  # METHOD.md switch: False = GPOMDP/OLPOMDP (V = 0, delta = r)
+    # --- which learner (docs/learning.md) ---
+    kind: str = "actor_critic"  # "actor_critic": the paper's per-step actor-critic (the fields
+    #   above); "pgpe" or "cmaes": episodic search over the weights of the deterministic policy
+    #   clip(theta^T phi), each candidate played as one episode (learn.pgpe, learn.cmaes). The
+    #   episodic learners use sigma as the initial search std of every weight [m/s] and
+    #   initial_mean as the start of theta; beta, alpha_v, eta, use_critic and the sigma decay
+    #   are the actor-critic's only
+    population: int = 16  # choose (episodic learners): candidates per generation, >= 2 (even
+    #   for pgpe: symmetric pairs); 16 = two rounds of 8 on 8 workers, near cma's default
+    #   4 + 3 ln(n) = 18 for 200 weights
+    cmaes_covariance: str = "auto"  # choose: "full" CMA-ES, "diagonal" (separable CMA-ES, for
+    #   100 or more weights), "auto" = diagonal from 100 weights on
+    pgpe_lr_mean: float = 1.0  # choose: step of the mean per generation, in units of the
+    #   shaped-return-weighted perturbations (learn.pgpe)
+    pgpe_lr_sigma: float = 0.2  # choose: step of each weight's search std along its gradient
+    pgpe_sigma_max_change: float = 0.2  # choose: bound on the relative change of each search std
+    #   per generation (0 < value <= 1)
+    pgpe_momentum: float = 0.0  # choose: momentum on the mean's step, 0 <= value < 1 (0 = off)
+    pgpe_shaping: str = "ranks"  # choose: "ranks" (centred ranks) or "baseline" (Sehnke et
+    #   al.'s normalisation by the best return and a moving-average baseline)
 
     def __post_init__(self) -> None:
         """Coerce numbers to their field types and check every range."""
@@ -94,6 +120,26 @@ class LearnerConfig:
                 if not isinstance(value, bool | np.bool_):
                     _fail(f.name, value, "True or False")
                 object.__setattr__(self, f.name, bool(value))
+            elif f.type in ("str", str):
+                if not isinstance(value, str):
+                    _fail(f.name, value, "a string")
+        if self.kind not in LEARNER_KINDS:
+            _fail("kind", self.kind, f"one of {', '.join(LEARNER_KINDS)}")
+        if self.population < 2:
+            _fail("population", self.population, "an integer >= 2 (candidates per generation)")
+        if self.kind == "pgpe" and self.population % 2:
+            _fail("population", self.population, "an even integer for pgpe (symmetric pairs)")
+        if self.cmaes_covariance not in COVARIANCES:
+            _fail("cmaes_covariance", self.cmaes_covariance, f"one of {', '.join(COVARIANCES)}")
+        if self.pgpe_shaping not in SHAPINGS:
+            _fail("pgpe_shaping", self.pgpe_shaping, f"one of {', '.join(SHAPINGS)}")
+        for name in ("pgpe_lr_mean", "pgpe_lr_sigma"):
+            if not getattr(self, name) > 0.0:
+                _fail(name, getattr(self, name), "a finite number > 0")
+        if not 0.0 < self.pgpe_sigma_max_change <= 1.0:
+            _fail("pgpe_sigma_max_change", self.pgpe_sigma_max_change, "0 < value <= 1")
+        if not 0.0 <= self.pgpe_momentum < 1.0:
+            _fail("pgpe_momentum", self.pgpe_momentum, "0 <= value < 1")
         for name in ("n_basis_x", "n_basis_t"):
             if getattr(self, name) < 2:
                 _fail(name, getattr(self, name), "an integer >= 2 (a grid needs a spacing)")
@@ -135,6 +181,11 @@ class LearnerConfig:
             )
         if not math.isfinite(self.alpha_theta):
             _fail("eta", self.eta, "a number with eta * sigma**2 < inf")
+
+    @property
+    def episodic(self) -> bool:
+        """True for the episodic learners (pgpe, cmaes), False for the actor-critic."""
+        return self.kind in EPISODIC_KINDS
 
     @property
     def alpha_theta(self) -> float:

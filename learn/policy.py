@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from learn.basis import GaussianBasis
+from learn.config import LearnerConfig
 from learn.errors import LearnConfigError, StateError
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -114,3 +115,40 @@ class GaussianPolicy:
             f"GaussianPolicy(n_features={self.n_features}, sigma={self.sigma}, "
             f"clip=[{self.action_low}, {self.action_high}])"
         )
+
+
+class DeterministicPolicy:
+    """The deterministic policy ``clip(theta^T phi(x))`` of a weight vector (no exploration).
+
+    What an episodic learner's candidates and mean are played as, and what every learner is
+    evaluated as: the same arithmetic as :meth:`learn.ActorCritic.mean_action`. ``episode``
+    records how many training episodes produced ``theta`` (for reports).
+    """
+
+    def __init__(self, config: LearnerConfig, theta: np.ndarray, episode: int = 0) -> None:
+        """config: the basis and the action clip; theta (n_features,) [m/s]."""
+        self.config = config
+        self.basis = GaussianBasis.from_config(config)
+        self.policy = GaussianPolicy(
+            self.basis,
+            config.sigma,
+            theta=theta,
+            action_low=config.action_low,
+            action_high=config.action_high,
+        )
+        if not np.isfinite(self.policy.theta).all():
+            raise StateError("theta must be finite")
+        self.episode = int(episode)
+        self._phi = np.empty(self.basis.n_features)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The weights (n_features,) [m/s], read-only."""
+        return self.policy.theta
+
+    def mean_action(self, state: np.ndarray) -> float:
+        """clip(theta^T phi(state)) [m/s]; state (2,) = (s_x [box units], t [s])."""
+        return self.policy.clip(self.policy.mean(self.basis(state, out=self._phi)))
+
+    def __repr__(self) -> str:
+        return f"DeterministicPolicy({self.basis!r}, episode={self.episode})"

@@ -1,4 +1,5 @@
-"""The learn package depends on numpy alone (DESIGN.md) and exports its public names."""
+"""The learn package depends on numpy alone, plus ``cma`` in its CMA-ES module, and exports its
+public names."""
 
 from __future__ import annotations
 
@@ -21,8 +22,9 @@ def test_sources_import_only_stdlib_numpy_and_learn() -> None:
                 seen |= {(path.name, a.name.split(".")[0]) for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 seen.add((path.name, node.module.split(".")[0]))
-    bad = sorted((f, m) for f, m in seen if m not in allowed)
+    bad = sorted((f, m) for f, m in seen if m not in allowed and (f, m) != ("cmaes.py", "cma"))
     assert not bad, f"learn imports outside numpy/stdlib: {bad}"
+    assert ("cmaes.py", "cma") in seen  # the CMA-ES engine is the library's, not ours
     assert ("actor_critic.py", "numpy") in seen  # the walk did see the imports
 
 
