@@ -185,6 +185,13 @@ class RunConfig:
                     f"{type(getattr(self, name)).__name__}",
                     field=name,
                 )
+        if self.learner.episodic and self.eval_every:
+            _fail(
+                "eval_every",
+                self.eval_every,
+                f"0 with learner.kind = {self.learner.kind!r}: an episodic learner plays its mean "
+                "policy every generation already (seed_N/evals.csv)",
+            )
         if self.balance.redundancy is not None:
             raise RunConfigError(
                 "RunConfig.balance.redundancy must be None (the paper's weights): the run file "
@@ -245,9 +252,38 @@ class RunConfig:
         """A copy with some top-level fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    @property
+    def generations(self) -> int:
+        """Generations an episodic learner trains: ceil(episodes / population) (0: none)."""
+        if not self.learner.episodic:
+            return 0
+        return -(-self.episodes // self.learner.population)
+
+    @property
+    def episodes_to_train(self) -> int:
+        """Training episodes per seed: ``episodes``, or whole generations for an episodic
+        learner (``generations * population``, the first multiple of the population)."""
+        if self.learner.episodic:
+            return self.generations * self.learner.population
+        return self.episodes
+
     def describe(self) -> str:
         """One line: episodes, seeds, the learner's main knobs."""
         c = self.learner
+        if c.episodic:
+            basis = f"{c.n_basis_x} x {c.n_basis_t} basis"
+            extra = f" ({c.cmaes_covariance} covariance)" if c.kind == "cmaes" else ""
+            rule = []
+            if self.sim.recovery_time:
+                rule.append(f"{self.sim.recovery_time:g} s stand counted")
+            if self.sim.max_foot_tilt_deg:
+                rule.append(f"heel lift > {self.sim.max_foot_tilt_deg:g} deg a fall")
+            return (
+                f"{self.episodes_to_train} episodes ({self.generations} generations of "
+                f"{c.population}) x seeds {list(self.seeds)}; {c.kind}{extra}, initial sigma "
+                f"{c.sigma}, {basis}; episode {self.sim.episode_length} s"
+                + (f"; {', '.join(rule)}" if rule else "")
+            )
         return (
             f"{self.episodes} episodes x seeds {list(self.seeds)}; "
             f"{'actor-critic' if c.use_critic else 'GPOMDP'} sigma={c.sigma}"

@@ -43,7 +43,16 @@ import numpy as np
 
 from hoapcom.config import USER_ERRORS, RunConfig, add_config_arguments, load_run_config
 from hoapcom.errors import HoapcomError
-from learn import ActorCritic, AffineStateScaler, CheckpointError, LearnError, load_checkpoint
+from learn import (
+    ActorCritic,
+    AffineStateScaler,
+    CheckpointError,
+    DeterministicPolicy,
+    EpisodicLearner,
+    LearnError,
+    episodic_learner_from_state,
+    load_checkpoint,
+)
 
 __all__ = [
     "CHECKPOINT_KIND",
@@ -116,10 +125,14 @@ class LearnedPolicy:
     """A trained learner's deterministic policy clip(mu) as a ``sim.policies.Policy``.
 
     Called with CoM x [m] (relative to the support-polygon centre) and t [s]; returns the
-    target CoM x velocity [m/s]. Touches no learner state and no random generator.
+    target CoM x velocity [m/s]. ``learner`` is anything with ``mean_action(state)`` (an
+    :class:`learn.ActorCritic`, a :class:`learn.DeterministicPolicy`). Touches no learner state
+    and no random generator.
     """
 
-    def __init__(self, learner: ActorCritic, scaler: AffineStateScaler) -> None:
+    def __init__(
+        self, learner: ActorCritic | DeterministicPolicy, scaler: AffineStateScaler
+    ) -> None:
         self.learner = learner
         self.scaler = scaler
 
@@ -172,9 +185,25 @@ class SeedCheckpoint:
     learner_state: dict[str, Any]
     payload: dict[str, Any]
 
-    def learner(self) -> ActorCritic:
-        """The learner with its saved parameters and generator."""
+    def learner(self) -> ActorCritic | EpisodicLearner:
+        """The learner with its saved parameters and generator (of its ``learner.kind``)."""
+        if self.config.learner.episodic:
+            return episodic_learner_from_state(self.config.learner, self.learner_state)
         return ActorCritic.from_state_dict(self.learner_state)
+
+    def policy(self) -> ActorCritic | DeterministicPolicy:
+        """What the checkpoint plays deterministically: anything with ``mean_action(state)``.
+
+        The actor-critic itself (its ``mean_action``), or an episodic learner's mean as a
+        :class:`learn.DeterministicPolicy`.
+        """
+        if not self.config.learner.episodic:
+            return ActorCritic.from_state_dict(self.learner_state)
+        theta = np.asarray(self.learner_state.get("theta"))
+        try:
+            return DeterministicPolicy(self.config.learner, theta, episode=self.episode)
+        except LearnError as exc:
+            raise CheckpointError(f"{self.path}: its policy weights are unusable ({exc})") from None
 
 
 def read_seed_checkpoint(path: str | os.PathLike[str]) -> SeedCheckpoint:
@@ -331,7 +360,7 @@ def evaluate(
     from sim.policies import parse_policy
 
     out = Path(out_dir)
-    learner: ActorCritic | None = None
+    learner: ActorCritic | DeterministicPolicy | None = None
     ckpt: SeedCheckpoint | None = None
     if _is_policy_spec(policy_spec):
         config = load_run_config(config_path, overrides)
@@ -350,7 +379,7 @@ def evaluate(
             )
         ckpt = read_seed_checkpoint(path)
         config = checkpoint_run_config(ckpt, config_path, overrides)
-        learner = ckpt.learner()
+        learner = ckpt.policy()
         policy = LearnedPolicy(learner, make_scaler(config))
     snapshot_fn = _snapshot_strip() if snapshots else None
     times = [t for t in config.snapshot_times if t <= config.sim.episode_length]

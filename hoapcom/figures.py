@@ -218,6 +218,61 @@ def plot_learning_curve(
     return path
 
 
+def plot_policy_curve(
+    evals: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    *,
+    baseline: float | None = None,
+    learned: Mapping[int, float] | None = None,
+    paper: tuple[float, float] | None = (0.037, 0.085),
+) -> Path:
+    """An episodic learner's curve: the mean policy's momentum per generation, per seed.
+
+    ``evals`` are evals.csv rows (seed, episode = training episodes before the play,
+    momentum, fell, jumped); a play that fell or jumped is drawn as a cross. ``learned``: the
+    final mean's momentum per seed (markers at the end).
+    """
+    plt = _pyplot()
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    by_seed: dict[int, list[Mapping[str, Any]]] = {}
+    for r in evals:
+        by_seed.setdefault(int(r["seed"]), []).append(r)
+    end = 0
+    curves = []
+    for i, (seed, rs) in enumerate(sorted(by_seed.items())):
+        rs = sorted(rs, key=lambda r: int(r["episode"]))
+        ep = np.array([int(r["episode"]) for r in rs])
+        m = np.array([math.nan if r["momentum"] is None else float(r["momentum"]) for r in rs])
+        bad = np.array([bool(r.get("fell") or r.get("jumped")) for r in rs])
+        ax.plot(ep, m, lw=0.9, color=f"C{i % 10}", alpha=0.8, label=f"seed {seed}")
+        if bad.any():
+            ax.plot(ep[bad], m[bad], "x", color=f"C{i % 10}", ms=4)
+        end = max(end, int(ep[-1]) if len(ep) else 0)
+        curves.append((ep, m))
+    if len(curves) > 1:
+        n = min(len(c[1]) for c in curves)
+        mean = np.nanmean(np.array([c[1][:n] for c in curves]), axis=0)
+        ax.plot(curves[0][0][:n], mean, color="k", lw=1.8, label=f"mean of {len(curves)} seeds")
+    if baseline is not None:
+        ax.axhline(baseline, color="C3", ls="--", lw=1.2, label="hold baseline")
+        ax.axhline(2.3 * baseline, color="C3", ls=":", lw=1.0, label="2.3 x hold")
+    if paper is not None:
+        ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label="paper: learned 0.085")
+    if learned:
+        ax.plot([end] * len(learned), list(learned.values()), "k^", ms=6, label="final policy")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("ball momentum of the mean policy [kg m/s]")
+    ax.set_title("deterministic (mean) policy, played every generation; x: fell or jumped")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def plot_policy_map(
     learner_config: Any,
     theta: np.ndarray,
@@ -305,7 +360,15 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
         d = json.loads(ev.read_text())
         if d["outcome"].get("momentum") is not None:
             learned[int(d["seed"])] = float(d["outcome"]["momentum"])
-    if (run / "metrics.csv").is_file():
+    episodic = cfg.get("learner", {}).get("kind", "actor_critic") != "actor_critic"
+    evals = [r for p in sorted(run.glob("seed_*/evals.csv")) for r in read_metrics(p)]
+    if episodic and evals:
+        written.append(
+            plot_policy_curve(
+                evals, run / "learning_curve.png", baseline=baseline, learned=learned or None
+            )
+        )
+    elif (run / "metrics.csv").is_file():
         rows = read_metrics(run / "metrics.csv")
         # markers only for the seeds whose curves are drawn: a seed folder left from an earlier
         # sitting (not in metrics.csv) was evaluated at another episode
@@ -331,7 +394,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
         sim = payload["run"]["sim"]
         written.append(
             plot_policy_map(
-                LearnerConfig.from_dict(payload["learner"]["config"]),
+                LearnerConfig.from_dict(payload["run"]["learner"]),
                 np.asarray(payload["learner"]["theta"]),
                 tuple(payload["run"]["run"]["state_x_range_m"]),
                 run / f"policy_map_seed{seed}.png",

@@ -147,7 +147,7 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
             f"{ck.path} was trained with a different configuration ({', '.join(diffs)}): "
             "resume with the run's own config.json, or train into a new --out folder"
         )
-    if ck.episode > config.episodes:
+    if ck.episode > config.episodes_to_train:
         raise CheckpointError(
             f"seed {seed} has already trained {ck.episode} episodes, more than run.episodes = "
             f"{config.episodes}: resume with --episodes {ck.episode} or more"
@@ -451,13 +451,20 @@ def _baseline(job: Job, report: Callable[[tuple], None]) -> None:
 
 def run_job(job: Job, report: Callable[[tuple], None]) -> SeedFailure | None:
     """Run a job; a failure becomes a SeedFailure (KeyboardInterrupt propagates)."""
+    if job.kind == "baseline":
+        return run_guarded(None, Path(job.out), lambda: _baseline(job, report))
+    return run_guarded(job.seed, Path(job.out), lambda: _train_seed(job, report))
+
+
+def run_guarded(seed: int | None, out: Path, work: Callable[[], None]) -> SeedFailure | None:
+    """Run one seed's (or the baseline's) work; a failure becomes a SeedFailure.
+
+    KeyboardInterrupt propagates.
+    """
     try:
-        if job.kind == "baseline":
-            _baseline(job, report)
-        else:
-            _train_seed(job, report)
+        work()
     except DivergenceError as exc:
-        ck = checkpoint_path(Path(job.out), job.seed) if job.seed is not None else None
+        ck = checkpoint_path(out, seed) if seed is not None else None
         where = (
             f" The last good checkpoint {ck} is intact (nothing is written after a NaN); a "
             "resume would repeat the same episodes, so start a new run (new --out) with a "
@@ -465,14 +472,14 @@ def run_job(job: Job, report: Callable[[tuple], None]) -> SeedFailure | None:
             if ck is not None and ck.exists()
             else " No checkpoint was written for this seed."
         )
-        return SeedFailure(job.seed, "divergence", type(exc).__name__, f"{exc}{where}")
+        return SeedFailure(seed, "divergence", type(exc).__name__, f"{exc}{where}")
     except CheckpointError as exc:
-        return SeedFailure(job.seed, "checkpoint", type(exc).__name__, str(exc))
+        return SeedFailure(seed, "checkpoint", type(exc).__name__, str(exc))
     except USER_ERRORS as exc:
-        return SeedFailure(job.seed, "config", type(exc).__name__, str(exc))
+        return SeedFailure(seed, "config", type(exc).__name__, str(exc))
     except Exception as exc:  # a bug or a simulator failure: keep the traceback
         tb = traceback.format_exc(limit=8)
-        return SeedFailure(job.seed, "crash", type(exc).__name__, f"{exc}\n{tb}")
+        return SeedFailure(seed, "crash", type(exc).__name__, f"{exc}\n{tb}")
     return None
 
 

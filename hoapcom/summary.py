@@ -15,11 +15,13 @@ from hoapcom.config import RunConfig
 from hoapcom.evaluate import OUTCOME_KEYS, finite_json, read_seed_checkpoint
 from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
 from hoapcom.run_folder import (
+    EVAL_COLUMNS,
     METRICS_COLUMNS,
     checkpoint_path,
     machine_info,
     read_sittings,
     seed_dir,
+    table_rows,
 )
 from hoapcom.tail_average import averaged_summary, tail_applies
 
@@ -40,13 +42,20 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     all_rows: list[list[Any]] = []
     train_wall = 0.0
     curves = []
+    evals: dict[int, list[list[Any]]] = {}
+    paper_rule: dict[int, dict[str, Any]] = {}
     for s in config.seeds:
         ck = read_seed_checkpoint(checkpoint_path(out, s))
         rows = ck.payload["metrics"]["rows"]
+        evals[s] = table_rows(ck.payload["evals"], EVAL_COLUMNS)
         all_rows += rows
         train_wall += float(ck.payload["train_wall_seconds"])
         curves.append([math.nan if r[3] is None else float(r[3]) for r in rows])
-        learned[s] = json.loads((seed_dir(out, s) / "final_eval.json").read_text())["outcome"]
+        final = json.loads((seed_dir(out, s) / "final_eval.json").read_text())
+        learned[s] = final["outcome"]
+        evals[s].append(_outcome_as_eval_row(s, ck.episode, final["outcome"]))
+        if "paper_rule" in final:
+            paper_rule[s] = final["paper_rule"]["outcome"]
     n = min(len(c) for c in curves)
     mean_curve = np.nanmean(np.array([c[:n] for c in curves]), axis=0)
     w, frac = config.moving_average_window, config.converge_fraction
@@ -66,6 +75,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     final_ma = [float(moving_average(c, w)[-1]) for c in curves if c]
     return finite_json(
         {
+            "learner": config.learner.kind,
             "baseline_momentum": b,
             "learned_momentum_mean": mean,
             "learned_momentum_std": std,
@@ -100,6 +110,31 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
                 ),
                 default=None,
             ),
+            "final_policy_foot_tilt_max_deg": max(
+                (
+                    learned[s]["foot_tilt_max_deg"]
+                    for s in config.seeds
+                    if learned[s]["foot_tilt_max_deg"] is not None
+                ),
+                default=None,
+            ),
+            "final_policy_rule": {
+                "recovery_time": config.sim.recovery_time,
+                "max_foot_tilt_deg": config.sim.max_foot_tilt_deg,
+            },
+            "final_policy_paper_rule": paper_rule_summary(paper_rule, config.seeds, b)
+            if paper_rule
+            else None,
+            "episodes_to_ratio": {
+                f"{r:.1f}": {str(s): episodes_to_ratio(evals[s], b, r) for s in config.seeds}
+                for r in RATIO_MILESTONES
+            },
+            "episodes_to_ratio_definition": "per seed, the training episodes behind the first "
+            "deterministic play (evals.csv: an episodic learner's mean every generation, the "
+            "actor-critic's run.eval_every evaluations; then the final evaluation) whose "
+            "momentum reached this multiple of the hold baseline's without a fall or jump; "
+            "null if none did",
+            "evaluation_episodes": sum(len(v) for v in evals.values()),
             "best_evaluated_policy": best_summary(out, config.seeds, b)
             if config.eval_every
             else None,
@@ -111,13 +146,59 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "seeds": list(config.seeds),
             "training_episodes_total": n_ep,
             "train_wall_seconds": train_wall,
-            "episodes_per_minute_per_process": 60.0 * n_ep / train_wall if train_wall else None,
+            # the actor-critic trains one seed per process; an episodic learner's train_wall
+            # is the wall time of its generations on all workers together
+            "episodes_per_minute_per_process": 60.0 * n_ep / train_wall
+            if train_wall and not config.learner.episodic
+            else None,
+            "training_episodes_per_minute": 60.0 * n_ep / train_wall
+            if train_wall and config.learner.episodic
+            else None,
             "wall_seconds": wall_total,
             "sittings": len(sittings),
             "machine": machine_info(),
             "paper": PAPER,
         }
     )
+
+
+#: summary.json's episodes_to_ratio: these multiples of the hold baseline's momentum
+RATIO_MILESTONES = (2.0, 2.3)
+
+
+def episodes_to_ratio(evals: list[list[Any]], baseline: float, ratio: float) -> int | None:
+    """The ``episode`` of the first eval row at >= ratio x baseline that neither fell nor
+    jumped (None if none)."""
+    i_ep, i_m, i_f, i_j = (EVAL_COLUMNS.index(c) for c in ("episode", "momentum", "fell", "jumped"))
+    for r in evals:
+        if r[i_m] is not None and r[i_m] >= ratio * baseline and not (r[i_f] or r[i_j]):
+            return int(r[i_ep])
+    return None
+
+
+def _outcome_as_eval_row(seed: int, episode: int, outcome: dict[str, Any]) -> list[Any]:
+    cells = {**outcome, "seed": seed, "episode": episode, "return": outcome.get("episode_return")}
+    return [cells.get(c) for c in EVAL_COLUMNS]
+
+
+def paper_rule_summary(
+    outcomes: dict[int, dict[str, Any]], seeds: tuple[int, ...], baseline: float
+) -> dict[str, Any]:
+    """The final policies played under the paper's rule (no stand, no heel-lift fall)."""
+    per = {str(s): outcomes[s]["momentum"] for s in seeds if s in outcomes}
+    moms = [float(v) for v in per.values() if v is not None]
+    mean = statistics.fmean(moms) if moms else None
+    return {
+        "momentum_per_seed": per,
+        "momentum_mean": mean,
+        "momentum_std": statistics.pstdev(moms) if len(moms) > 1 else 0.0 if moms else None,
+        "ratio": mean / baseline if mean is not None and baseline else None,
+        "falls": sum(bool(outcomes[s]["fell"]) for s in seeds if s in outcomes),
+        "jumps": sum(bool(outcomes[s]["jumped"]) for s in seeds if s in outcomes),
+        "foot_tilt_max_deg": max(
+            (outcomes[s]["foot_tilt_max_deg"] for s in seeds if s in outcomes), default=None
+        ),
+    }
 
 
 def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
@@ -145,6 +226,20 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         "seeds   (paper 0.085 +- 0.005)"
     )
     print(f"  ratio                    {f(s.get('ratio'), '.2f')}   (paper 2.3)")
+    rule = s.get("final_policy_rule") or {}
+    if rule.get("recovery_time") or rule.get("max_foot_tilt_deg"):
+        paper = s.get("final_policy_paper_rule") or {}
+        print(
+            f"  rule                     a fall in the {rule.get('recovery_time'):g} s stand after "
+            f"the episode counts, heel lift > {rule.get('max_foot_tilt_deg'):g} deg is a fall; "
+            f"under the paper's rule: ratio {f(paper.get('ratio'), '.2f')}, "
+            f"{paper.get('falls')} falls"
+        )
+    to = s.get("episodes_to_ratio") or {}
+    for r, per in to.items():
+        if any(v is not None for v in per.values()):
+            eps = ", ".join("-" if v is None else str(v) for v in per.values())
+            print(f"  episodes to {r}x           {eps}   (per seed; -: not reached)")
     best = s.get("best_evaluated_policy")
     if best:
         missing = best.get("seeds_without_best_policy") or []
@@ -164,14 +259,17 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
             f"{avg.get('falls')} falls, {avg.get('jumps')} jumps (seed_N/averaged.npz"
             f"{f'; none for seeds {missing}' if missing else ''})"
         )
-    print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
+    if s.get("learner", "actor_critic") == "actor_critic":
+        print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
         f"{f(s.get('jump_share'), '.1%')} ({f(s.get('fall_or_jump_after_last_step_share'), '.1%')}"
         f" after the last learning step);  final policies: {s.get('final_policy_falls')} "
         f"falls, {s.get('final_policy_jumps')} jumps"
     )
-    print(
-        f"  wall time                {f(s.get('wall_seconds'), '.0f')} s "
-        f"({f(s.get('episodes_per_minute_per_process'), '.1f')} episodes/min per process)"
+    rate = (
+        f"{f(s.get('training_episodes_per_minute'), '.1f')} training episodes/min"
+        if s.get("training_episodes_per_minute")
+        else f"{f(s.get('episodes_per_minute_per_process'), '.1f')} episodes/min per process"
     )
+    print(f"  wall time                {f(s.get('wall_seconds'), '.0f')} s ({rate})")

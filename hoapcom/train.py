@@ -71,6 +71,8 @@ from hoapcom.config import (
     load_run_config,
     parse_seeds,
 )
+from hoapcom.episodic_seed import final_eval_done as episodic_final_eval_done
+from hoapcom.episodic_seed import train_episodic_seed
 from hoapcom.evaluate import (
     LearnedPolicy,
     build_env,
@@ -78,6 +80,7 @@ from hoapcom.evaluate import (
     read_seed_checkpoint,
     write_json_atomic,
 )
+from hoapcom.rollouts import make_executor
 from hoapcom.run_folder import (
     EXIT_CHECKPOINT,
     EXIT_CRASH,
@@ -102,6 +105,7 @@ from hoapcom.seed_worker import (
     check_missing_checkpoint,
     final_eval_done,
     read_init_source,
+    run_guarded,
     run_job,
     worker_main,
 )
@@ -171,7 +175,24 @@ class _Progress:
 
     def handle(self, msg: tuple) -> None:
         kind = msg[0]
-        if kind == "episode":
+        if kind == "generation":  # an episodic learner's generation: its mean policy's play
+            _, seed, gen, _episodes, population, mean, falls = msg
+            self.falls += falls
+            self.bar.update(population)
+            m = mean.get("momentum")
+            stood = not (mean.get("fell") or mean.get("jumped"))
+            post = {
+                "mean policy": "-"
+                if m is None
+                else f"{m:.4f} kg m/s"
+                + (f" ({m / self.baseline:.2f}x)" if self.baseline else "")
+                + ("" if stood else " falls"),
+                "seed": seed,
+                "gen": gen,
+                "fall/jump": self.falls,
+            }
+            self.bar.set_postfix(post, refresh=False)
+        elif kind == "episode":
             _, seed, _idx, momentum, _ret, fell, jumped = msg
             buf = self.recent.setdefault(seed, [])
             if momentum is not None:
@@ -205,6 +226,43 @@ def _run_in_process(jobs: list[Job], progress: _Progress) -> list[SeedFailure]:
         f = run_job(job, progress.handle)
         if f is not None:
             failures.append(f)
+    return failures
+
+
+def _run_episodic(
+    jobs: list[Job],
+    config: RunConfig,
+    workers: int,
+    progress: _Progress,
+    env_factory: Callable[[RunConfig], Any] | None,
+    on_generation: Callable[[int, int], None] | None,
+) -> list[SeedFailure]:
+    """An episodic learner's run: the baseline, then each seed's generations on one executor."""
+    failures = _run_in_process([j for j in jobs if j.kind == "baseline"], progress)
+    seeds = [j for j in jobs if j.kind == "seed"]
+    if not seeds:
+        return failures
+    executor = make_executor(config, workers, env_factory)
+    try:
+        for j in seeds:
+            f = run_guarded(
+                j.seed,
+                Path(j.out),
+                lambda j=j: train_episodic_seed(
+                    Path(j.out),
+                    config,
+                    int(j.seed),  # type: ignore[arg-type]
+                    executor,
+                    progress.handle,
+                    evaluate=j.evaluate,
+                    env_factory=env_factory,
+                    on_generation=on_generation,
+                ),
+            )
+            if f is not None:
+                failures.append(f)
+    finally:
+        executor.close()
     return failures
 
 
@@ -318,11 +376,13 @@ def _seed_done(out: Path, config: RunConfig, seed: int, evaluate: bool) -> tuple
         return 0, False
     ck = read_seed_checkpoint(path)
     check_checkpoint(ck, config, seed)
-    done = ck.episode >= config.episodes and (
-        not evaluate
-        or final_eval_done(seed_dir(out, seed) / "final_eval.json", ck.episode, config)
-        and averaged_eval_done(out, seed, ck.episode, config)
-    )
+    if config.learner.episodic:
+        evaluated = episodic_final_eval_done(out, config, seed, ck.episode)
+    else:
+        evaluated = final_eval_done(
+            seed_dir(out, seed) / "final_eval.json", ck.episode, config
+        ) and averaged_eval_done(out, seed, ck.episode, config)
+    done = ck.episode >= config.episodes_to_train and (not evaluate or evaluated)
     return ck.episode, done
 
 
@@ -370,7 +430,7 @@ def _snapshots(out: Path, config: RunConfig, log: Callable[[str], None]) -> str 
     env = build_env(config)
     try:
         snapshot_strip(
-            env, LearnedPolicy(ck.learner(), make_scaler(config)), times, out / "snapshots.png"
+            env, LearnedPolicy(ck.policy(), make_scaler(config)), times, out / "snapshots.png"
         )
     finally:
         env.close()
@@ -433,9 +493,12 @@ def run_training(
         if evaluate and not _baseline_done(out, config):
             jobs.append(job("baseline", None))
         jobs += [job("seed", s) for s in config.seeds if not status[s][1]]
-        done_eps = sum(min(status[s][0], config.episodes) for s in config.seeds)
-        total = config.episodes * len(config.seeds)
-        n_workers = max(1, min(workers, len(jobs)))
+        done_eps = sum(min(status[s][0], config.episodes_to_train) for s in config.seeds)
+        total = config.episodes_to_train * len(config.seeds)
+        if config.learner.episodic:  # the seeds in turn, each generation over the workers
+            n_workers = max(1, workers)
+        else:  # one seed per worker
+            n_workers = max(1, min(workers, len(jobs)))
         say(
             f"hoapcom.train: {config.describe()} -> {out} ({n_workers} worker"
             f"{'s' if n_workers > 1 else ''}; {done_eps}/{total} episodes done)"
@@ -443,7 +506,9 @@ def run_training(
         bar = _Progress(total, done_eps, progress, config.moving_average_window)
         interrupted = False
         try:
-            if n_workers == 1 or not jobs:
+            if config.learner.episodic:
+                failures = _run_episodic(jobs, config, n_workers, bar, env_factory, on_episode)
+            elif n_workers == 1 or not jobs:
                 failures = _run_in_process(jobs, bar)
             else:
                 failures = _run_in_workers(jobs, n_workers, bar)
@@ -512,6 +577,13 @@ def _parser() -> argparse.ArgumentParser:
         help="start each seed from the weights of DIR/seed_N/checkpoint.npz, e.g. a second "
         "phase with a smaller sigma (run.init_from)",
     )
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="the configuration a new run starts from, before --config and --set: "
+        + "; ".join(f"{k}: {v}" for k, v in sorted(PRESETS.items()))
+        + f" (default: {DEFAULT_PRESET})",
+    )
     add_config_arguments(p, "TOML file: [run] [learner] [sim] [balance]", "learner.eta=0.1")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
@@ -537,6 +609,24 @@ def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) ->
     return config
 
 
+#: the presets a new run can start from (hoapcom/presets/NAME.toml), with their --help line
+PRESETS = {
+    "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
+    "seeds, the paper's episode rule)",
+}
+DEFAULT_PRESET = "paper"
+
+
+def preset_config(name: str) -> RunConfig:
+    """The run configuration of preset ``name`` (hoapcom/presets/NAME.toml)."""
+    from importlib.resources import as_file, files
+
+    if name not in PRESETS:
+        raise RunConfigError(f"--preset {name!r}: unknown; the presets are {sorted(PRESETS)}")
+    with as_file(files("hoapcom") / "presets" / f"{name}.toml") as path:
+        return load_run_config(path)
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise _Terminated()
 
@@ -547,6 +637,13 @@ def main(argv: list[str] | None = None) -> int:
     # Children inherit this: numpy's BLAS threads would steal the cores from PyBullet.
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    if args.resume is not False and args.preset is not None:
+        print(
+            f"hoapcom.train: error: --preset {args.preset} with --resume: a resumed run keeps "
+            "its own config.json; a preset only starts new runs",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     if args.resume is not False:
         out = args.resume if isinstance(args.resume, str) else args.out
         if out is None:
@@ -573,7 +670,7 @@ def main(argv: list[str] | None = None) -> int:
             def overrides(stored: RunConfig) -> RunConfig:
                 return _apply_cli(stored, args, base_given=bool(args.config or args.overrides))
         else:
-            config = _apply_cli(RunConfig(), args, base_given=True)
+            config = _apply_cli(preset_config(args.preset or DEFAULT_PRESET), args, True)
             overrides = None  # type: ignore[assignment]
         workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
         summary = run_training(

@@ -21,6 +21,15 @@ NEW_KEYS = {  # added after the folder was written (session 11)
     "fall_or_jump_after_last_step_share",
     "fall_or_jump_after_last_step_share_definition",
     "tail_averaged_policy",  # session 12
+    # with the episodic learners
+    "learner",
+    "evaluation_episodes",
+    "training_episodes_per_minute",
+    "episodes_to_ratio",
+    "episodes_to_ratio_definition",
+    "final_policy_foot_tilt_max_deg",
+    "final_policy_rule",
+    "final_policy_paper_rule",
 }
 
 
@@ -36,6 +45,12 @@ def test_the_committed_summary_is_rebuilt(rebuilt: dict) -> None:
     for key, value in committed.items():
         if key != "machine":  # the machine that rebuilds it
             assert rebuilt[key] == value, key
+    assert rebuilt["learner"] == "actor_critic"
+    # no periodic evaluations in this run: only the final one (at 200 episodes) can count
+    for seed in ("0", "1"):
+        final = json.loads((RUN / f"seed_{seed}" / "final_eval.json").read_text())["outcome"]
+        at_2x = final["momentum"] >= 2.0 * rebuilt["baseline_momentum"] and not final["fell"]
+        assert rebuilt["episodes_to_ratio"]["2.0"][seed] == (200 if at_2x else None)
 
 
 def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:

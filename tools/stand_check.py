@@ -77,7 +77,7 @@ for run, path in jobs:
     t0 = time.perf_counter()
     env = build_env(config)
     try:
-        transitions, out = run_episode(env, LearnedPolicy(ckpt.learner(), make_scaler(config)))
+        transitions, out = run_episode(env, LearnedPolicy(ckpt.policy(), make_scaler(config)))
         z_com = float(env.com0[2])  # m, the soles are on the floor (z = 0)
         toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
     finally:

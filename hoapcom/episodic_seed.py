@@ -1,0 +1,223 @@
+"""One seed of an episodic learner (PGPE, CMA-ES): generations of candidates, played in batches.
+
+Each generation the learner proposes ``learner.population`` weight vectors; they are played,
+together with the current mean (the deterministic policy), as one batch on the run's rollout
+executor (:mod:`hoapcom.rollouts`), in order, and the candidates' returns are told to the
+learner. Every generation ends with an atomic checkpoint, so a resume repeats at most the
+generation that was interrupted and continues bit for bit. The run folder gets the same files
+as an actor-critic seed:
+
+- ``seed_N/metrics.csv``: one row per candidate episode (the training episodes);
+- ``seed_N/evals.csv``: one row per generation, the mean policy played before the update,
+  its ``episode`` the number of training episodes that produced it;
+- ``seed_N/checkpoint.npz``: learner state (with its generator), both tables, wall time;
+- ``seed_N/final_eval.json``: the final mean played under the run's rules, and, if those
+  differ from the paper's, under the paper's own rule too (``paper_rule``).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.config import RunConfig
+from hoapcom.evaluate import (
+    finite_json,
+    read_play_record,
+    read_seed_checkpoint,
+    write_json_atomic,
+)
+from hoapcom.rollouts import InProcessExecutor, Play, RolloutExecutor
+from hoapcom.run_folder import (
+    EVAL_COLUMNS,
+    METRICS_COLUMNS,
+    checkpoint_path,
+    csv_text,
+    flock,
+    fmt_cell,
+    seed_dir,
+    table_rows,
+    write_text_atomic,
+)
+from hoapcom.seed_worker import (
+    _metrics_row,
+    _outcome_row,
+    _seed_payload,
+    check_checkpoint,
+    check_missing_checkpoint,
+    read_init_source,
+)
+from learn import CheckpointError, EpisodicLearner, make_episodic_learner, save_checkpoint
+
+#: the paper's own rule for an episode: no stand after it, no heel-lift fall
+PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
+
+
+def paper_rule_config(config: RunConfig) -> RunConfig | None:
+    """config with the paper's episode rule, or None if config already plays by it."""
+    sim = config.sim
+    if all(getattr(sim, k) == v for k, v in PAPER_RULE.items()):
+        return None
+    return config.replace(sim=type(sim).from_dict({**sim.to_dict(), **PAPER_RULE}))
+
+
+def _new_learner(config: RunConfig, seed: int) -> EpisodicLearner:
+    theta0 = None
+    if config.init_from:
+        src = read_init_source(config, seed)
+        theta0 = np.asarray(src.learner_state["theta"], dtype=float)
+    return make_episodic_learner(config.learner, np.random.default_rng(seed), theta0)
+
+
+def _load(out: Path, config: RunConfig, seed: int) -> tuple[EpisodicLearner, list, list, float]:
+    """(learner, metrics rows, eval rows, wall) from the seed's checkpoint, or fresh."""
+    path = checkpoint_path(out, seed)
+    if not path.exists():
+        check_missing_checkpoint(out, config, seed)
+        return _new_learner(config, seed), [], [], 0.0
+    ck = read_seed_checkpoint(path)
+    check_checkpoint(ck, config, seed)
+    learner = ck.learner()
+    assert isinstance(learner, EpisodicLearner)
+    try:
+        rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
+        evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
+        wall = float(ck.payload["train_wall_seconds"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
+            f"{seed}, or restore the file"
+        ) from None
+    if len(rows) != learner.episodes or len(evals) != learner.generation:
+        raise CheckpointError(
+            f"checkpoint {path} is inconsistent ({len(rows)} metrics rows and {len(evals)} "
+            f"evaluations for {learner.generation} generations of {learner.population}): "
+            f"delete {path.parent} to retrain seed {seed}"
+        )
+    return learner, rows, evals, wall
+
+
+def _eval_row(seed: int, episode: int, play: Play) -> list[Any]:
+    return _outcome_row(
+        EVAL_COLUMNS,
+        play.outcome,
+        seed=seed,
+        episode=episode,
+        wall_seconds=play.wall_seconds,
+        **{"return": play.episode_return},
+    )
+
+
+def _append(path: Path, rows: list[list[Any]]) -> None:
+    with path.open("a", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        for r in rows:
+            w.writerow([fmt_cell(v) for v in r])
+
+
+def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
+    """Whether final_eval.json is there for this episode count and these settings."""
+    d = read_play_record(seed_dir(out, seed) / "final_eval.json", episode, config)
+    return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
+
+
+def _final_eval(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    learner: EpisodicLearner,
+    executor: RolloutExecutor,
+    env_factory: Callable[[RunConfig], Any] | None,
+) -> None:
+    """The final mean under the run's rules (on the executor) and under the paper's."""
+    theta = np.array(learner.theta)
+    play = executor.play([theta])[0]
+    record: dict[str, Any] = {
+        "seed": seed,
+        "episode": learner.episodes,
+        "outcome": play.outcome,
+        "trajectory": play.trajectory,
+        "state_x_range_m": list(config.state_x_range_m),
+        "sim": config.sim.to_dict(),
+    }
+    paper = paper_rule_config(config)
+    if paper is not None:
+        ex = InProcessExecutor(paper, env_factory)
+        try:
+            p = ex.play([theta])[0]
+        finally:
+            ex.close()
+        record["paper_rule"] = {
+            "sim_changes": dict(PAPER_RULE),
+            "outcome": p.outcome,
+            "trajectory": p.trajectory,
+        }
+    write_json_atomic(seed_dir(out, seed) / "final_eval.json", finite_json(record))
+
+
+def train_episodic_seed(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    executor: RolloutExecutor,
+    report: Callable[[tuple], None],
+    *,
+    evaluate: bool = True,
+    env_factory: Callable[[RunConfig], Any] | None = None,
+    on_generation: Callable[[int, int], None] | None = None,
+) -> None:
+    """Train seed ``seed`` to ``config.generations`` generations, then evaluate its mean.
+
+    ``report`` gets ``("start", seed, episodes)`` and, per generation, ``("generation", seed,
+    generation, episodes, population, mean outcome, candidate falls)``. ``on_generation(seed,
+    generation)`` is called after each checkpoint (tests).
+    """
+    sdir = seed_dir(out, seed)
+    sdir.mkdir(parents=True, exist_ok=True)
+    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
+        learner, rows, evals, wall = _load(out, config, seed)
+        log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
+        write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
+        write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
+        report(("start", seed, learner.episodes))
+        while learner.generation < config.generations:
+            candidates = learner.ask()
+            e0 = learner.episodes
+            t0 = time.perf_counter()
+            plays = executor.play([np.array(learner.theta), *candidates])
+            dt = time.perf_counter() - t0
+            mean, cand = plays[0], plays[1:]
+            learner.tell([p.episode_return for p in cand])
+            new_rows = [
+                _metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
+                for i, p in enumerate(cand)
+            ]
+            new_eval = _eval_row(seed, e0, mean)
+            rows += new_rows
+            evals.append(new_eval)
+            wall += dt
+            payload = _seed_payload(config, seed, learner.state_dict(), rows, evals, [], wall)
+            save_checkpoint(checkpoint_path(out, seed), payload)
+            _append(log_path, new_rows)
+            _append(eval_path, [new_eval])
+            falls = sum(bool(p.outcome.get("fell") or p.outcome.get("jumped")) for p in cand)
+            report(
+                (
+                    "generation",
+                    seed,
+                    learner.generation,
+                    learner.episodes,
+                    learner.population,
+                    mean.outcome,
+                    falls,
+                )
+            )
+            if on_generation is not None:
+                on_generation(seed, learner.generation)
+        if evaluate and not final_eval_done(out, config, seed, learner.episodes):
+            _final_eval(out, config, seed, learner, executor, env_factory)

@@ -1,0 +1,1 @@
+"""Run configurations a new training run can start from (``--preset NAME``)."""

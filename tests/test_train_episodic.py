@@ -1,0 +1,243 @@
+"""hoapcom.train with the episodic learners (learner.kind = pgpe | cmaes) on the real simulation.
+
+The runs use the shortened task of tests/test_train.py (the punch at 1.0 s, episodes of 1.6 s)
+with a 0.5 s stand after the episode and the heel rule on, and generations of 4 candidates.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hoapcom import train
+from hoapcom.config import RunConfig, RunConfigError, load_run_config
+from hoapcom.evaluate import main as evaluate_main
+from hoapcom.evaluate import read_seed_checkpoint
+from learn import CheckpointError, load_checkpoint
+from sim.episode import PunchEnv
+
+from .test_train import SHORT, _rows, _spawn_train
+
+POP = 4
+GENS = 2
+EPISODIC = [
+    *SHORT,
+    "sim.recovery_time=0.5",
+    "sim.max_foot_tilt_deg=2.0",
+    f"learner.population={POP}",
+    "learner.n_basis_t=20",
+    f"run.episodes={POP * GENS}",
+    "run.seeds=[0]",
+]
+
+
+def _config(kind: str, *extra: str) -> RunConfig:
+    return load_run_config(None, [*EPISODIC, f"learner.kind={kind!r}", *extra])
+
+
+def _state(out: Path, seed: int = 0) -> dict[str, Any]:
+    return load_checkpoint(out / f"seed_{seed}" / "checkpoint.npz")["learner"]
+
+
+def _assert_same_run(a: Path, b: Path) -> None:
+    sa, sb = _state(a), _state(b)
+    assert sa["generation"] == sb["generation"] == GENS
+    assert sa["theta"].tobytes() == sb["theta"].tobytes()  # bit for bit
+    for k, v in sa["state"].items():
+        if isinstance(v, np.ndarray):
+            assert v.tobytes() == sb["state"][k].tobytes(), k
+        else:
+            assert v == sb["state"][k], k
+    assert _rows(a / "metrics.csv") == _rows(b / "metrics.csv")
+    assert _rows(a / "seed_0" / "evals.csv") == _rows(b / "seed_0" / "evals.csv")
+
+
+@pytest.fixture(scope="module", params=["cmaes", "pgpe"])
+def run_1w(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp(f"episodic_{request.param}") / "one"
+    train.run_training(_config(request.param), out, progress=False, workers=1, figures=False)
+    return out
+
+
+def _kind(run: Path) -> str:
+    return json.loads((run / "config.json").read_text())["learner"]["kind"]
+
+
+def test_run_folder_of_an_episodic_learner(run_1w: Path) -> None:
+    kind = _kind(run_1w)
+    rows = _rows(run_1w / "metrics.csv", drop=())
+    assert [int(r["episode"]) for r in rows] == list(range(POP * GENS))
+    # the candidates differ (a candidate whose fist does not reach the ball returns 0)
+    assert len({r["return"] for r in rows}) > POP
+    evals = _rows(run_1w / "seed_0" / "evals.csv", drop=())
+    assert [int(r["episode"]) for r in evals] == [0, POP]  # the mean before each generation
+    ck = read_seed_checkpoint(run_1w / "seed_0" / "checkpoint.npz")
+    assert ck.episode == POP * GENS and ck.learner_state["kind"] == kind
+    assert np.abs(ck.learner_state["theta"]).max() > 0.0  # the mean moved
+    final = json.loads((run_1w / "seed_0" / "final_eval.json").read_text())
+    assert final["episode"] == POP * GENS
+    assert final["sim"]["recovery_time"] == 0.5
+    # the paper's rule: no stand, no heel rule; the momentum is the episode's either way
+    assert "paper_rule" in final
+    paper = final["paper_rule"]
+    assert paper["sim_changes"] == {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
+    if not final["outcome"]["fell"]:
+        assert paper["outcome"]["momentum"] == final["outcome"]["momentum"]
+    s = json.loads((run_1w / "summary.json").read_text())
+    assert s["learner"] == kind
+    assert s["learned_momentum_mean"] == final["outcome"]["momentum"]
+    assert s["training_episodes_total"] == POP * GENS and s["evaluation_episodes"] == GENS + 1
+    assert s["final_policy_paper_rule"]["momentum_mean"] == paper["outcome"]["momentum"]
+    assert set(s["episodes_to_ratio"]) == {"2.0", "2.3"}
+    assert s["final_policy_rule"] == {"recovery_time": 0.5, "max_foot_tilt_deg": 2.0}
+
+
+def test_two_workers_give_the_same_bits(run_1w: Path, tmp_path: Path) -> None:
+    out = tmp_path / "two"
+    train.run_training(_config(_kind(run_1w)), out, progress=False, workers=2, figures=False)
+    _assert_same_run(out, run_1w)
+    a = json.loads((out / "summary.json").read_text())
+    b = json.loads((run_1w / "summary.json").read_text())
+    assert a["learned_momentum_per_seed"] == b["learned_momentum_per_seed"]
+
+
+class _Interrupting(PunchEnv):
+    """A PunchEnv that raises KeyboardInterrupt at its n-th reset: a kill mid-generation."""
+
+    resets_left = 0
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        type(self).resets_left -= 1
+        if type(self).resets_left == 0:
+            raise KeyboardInterrupt
+        return super().reset(seed)
+
+
+def _interrupting_env(config: RunConfig) -> PunchEnv:
+    return _Interrupting(config.sim, config.balance)
+
+
+def test_interrupted_in_a_generation_then_resumed_gives_the_same_bits(
+    run_1w: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "int"
+    cfg = _config(_kind(run_1w))
+    # the hold baseline, then generation 1 (1 mean + 4 candidates), then 2 plays into gen 2
+    _Interrupting.resets_left = 1 + (1 + POP) + 3
+    with pytest.raises(KeyboardInterrupt):
+        train.run_training(cfg, out, progress=False, env_factory=_interrupting_env)
+    assert _state(out)["generation"] == 1  # the checkpoint of generation 1
+    assert len(_rows(out / "seed_0" / "metrics.csv")) == POP
+    train.run_training(cfg, out, resume=True, progress=False, figures=False)
+    _assert_same_run(out, run_1w)
+
+
+@pytest.mark.slow
+def test_killed_cli_run_resumes_to_the_same_bits(run_1w: Path, tmp_path: Path) -> None:
+    out = tmp_path / "kill"
+    kind = _kind(run_1w)
+    args = ["--out", str(out), "--no-progress", "--workers", "2", "--no-figures"]
+    for s in [*EPISODIC, f"learner.kind={kind!r}"]:
+        args += ["--set", s]
+    proc = _spawn_train(args)
+    log = out / "seed_0" / "metrics.csv"
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.is_file() and len(log.read_text().splitlines()) > POP:  # generation 1 is done
+            break
+        time.sleep(0.05)
+    time.sleep(1.0)  # into generation 2
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert train.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
+    _assert_same_run(out, run_1w)
+
+
+def test_a_run_of_one_kind_resumed_as_another_is_refused(run_1w: Path, tmp_path: Path) -> None:
+    other = "pgpe" if _kind(run_1w) == "cmaes" else "cmaes"
+    with pytest.raises(RunConfigError, match="learner.kind"):
+        train.run_training(
+            _config(_kind(run_1w)),
+            run_1w,
+            resume=True,
+            resume_overrides=lambda c: c.replace(learner=c.learner.replace(kind=other)),
+            progress=False,
+        )
+    # a checkpoint file of one kind under a config of the other: a typed error naming both
+    ck = read_seed_checkpoint(run_1w / "seed_0" / "checkpoint.npz")
+    ck.config = ck.config.replace(learner=ck.config.learner.replace(kind=other))
+    with pytest.raises(CheckpointError, match=f"learner.kind = '{other}'"):
+        ck.learner()
+
+
+def test_evaluate_plays_an_episodic_checkpoint_like_the_final_evaluation(
+    run_1w: Path, tmp_path: Path
+) -> None:
+    code = evaluate_main(
+        ["--policy", str(run_1w / "seed_0" / "checkpoint.npz"), "--out", str(tmp_path / "e")]
+    )
+    assert code == 0
+    s = json.loads((tmp_path / "e" / "summary.json").read_text())
+    final = json.loads((run_1w / "seed_0" / "final_eval.json").read_text())
+    assert s["momentum"] == final["outcome"]["momentum"]
+    assert s["trajectory"] == final["trajectory"]
+
+
+def test_extending_a_finished_run_continues_its_generations(run_1w: Path, tmp_path: Path) -> None:
+    import shutil
+
+    out = tmp_path / "ext"
+    shutil.copytree(run_1w, out)
+    cfg = _config(_kind(run_1w))
+    train.run_training(
+        cfg,
+        out,
+        resume=True,
+        resume_overrides=lambda c: c.replace(episodes=POP * (GENS + 1)),
+        progress=False,
+        figures=False,
+    )
+    assert _state(out)["generation"] == GENS + 1
+    assert _rows(out / "metrics.csv")[: POP * GENS] == _rows(run_1w / "metrics.csv")
+
+
+def test_episodes_round_up_to_whole_generations() -> None:
+    cfg = _config("cmaes", f"run.episodes={POP * GENS - 1}")
+    assert cfg.generations == GENS and cfg.episodes_to_train == POP * GENS
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ("learner.population=1", "learner.population"),
+        ("learner.sigma=0.0", "learner.sigma"),
+        ("learner.sigma=nan", "learner.sigma"),
+        ("learner.kind='ppo'", "learner.kind"),
+        ("run.eval_every=10", "run.eval_every"),
+    ],
+)
+def test_bad_episodic_settings_are_typed_errors(override: str, field: str) -> None:
+    with pytest.raises(RunConfigError) as info:
+        load_run_config(None, [*EPISODIC, "learner.kind='cmaes'", override])
+    assert info.value.field == field
+
+
+def test_the_progress_bar_counts_episodes_and_shows_the_mean_policy() -> None:
+    bar = train._Progress(total=40, initial=8, enabled=True, window=50)
+    try:
+        bar.handle(("baseline", 0.035))
+        mean = {"momentum": 0.07, "fell": False, "jumped": False}
+        bar.handle(("generation", 0, 3, 24, 16, mean, 2))
+        assert bar.bar.n == 24  # 8 done before, a generation of 16
+        post = bar.bar.postfix
+        assert "0.0700 kg m/s (2.00x)" in post and "fall/jump=2" in post and "gen=3" in post
+        bar.handle(("generation", 0, 4, 40, 16, {"momentum": 0.05, "fell": True}, 1))
+        assert bar.bar.n == 40 and "falls" in bar.bar.postfix and "fall/jump=3" in bar.bar.postfix
+    finally:
+        bar.close()
