@@ -63,6 +63,8 @@ SECTIONS = ("run", "learner", "sim", "balance")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
 RESULT_SECTIONS = ("learner", "sim", "balance")
 RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
+# the fields that name a source run: left out of a from-zero run's config.json
+_INIT_FIELDS = ("init_from", "init_policy")
 # which file of the init_from run's seed_N/ a second phase starts from
 INIT_POLICIES = ("checkpoint.npz", "averaged.npz", "best.npz")
 
@@ -201,10 +203,14 @@ class RunConfig:
 
     # ------------------------------------------------------------------------------ dicts
     def run_dict(self) -> dict[str, Any]:
-        """The ``[run]`` section: the run's own fields as JSON values."""
+        """The ``[run]`` section: the run's own fields as JSON values.
+
+        A run from zero (``init_from = ""``) has no ``init_from`` and no ``init_policy`` in it:
+        they name a source run, and there is none (a missing key reads as its default).
+        """
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
-            if f.name in SECTIONS:
+            if f.name in SECTIONS or (f.name in _INIT_FIELDS and not self.init_from):
                 continue
             v = getattr(self, f.name)
             out[f.name] = list(v) if isinstance(v, tuple) else v
@@ -237,13 +243,13 @@ class RunConfig:
 
         ``where`` names the source in error messages (a file name, ``--set``).
         """
-        merged = merge_config(cls().to_dict(), d, where)
+        merged = merge_config(_full_dict(), d, where)
         return _build(merged, where)
 
     def result_differences(self, other: RunConfig) -> list[str]:
         """Dotted names of the fields that change what a seed learns and differ from other's."""
+        diffs = [f"run.{k}" for k in RESULT_RUN_FIELDS if getattr(self, k) != getattr(other, k)]
         mine, theirs = self.to_dict(), other.to_dict()
-        diffs = [f"run.{k}" for k in RESULT_RUN_FIELDS if mine["run"][k] != theirs["run"][k]]
         for section in RESULT_SECTIONS:
             diffs += [f"{section}.{k}" for k in _diff_keys(mine[section], theirs[section])]
         return diffs
@@ -291,6 +297,17 @@ class RunConfig:
             f"beta={c.beta} "
             f"alpha_v={c.alpha_v} eta={c.eta}; episode {self.sim.episode_length} s"
         )
+
+
+def _full_dict() -> dict[str, Any]:
+    """The defaults as a sectioned dict with every key, init_from and init_policy included."""
+    d = RunConfig().to_dict()
+    d["run"].update({k: _default(k) for k in _INIT_FIELDS})
+    return d
+
+
+def _default(name: str) -> Any:
+    return next(f.default for f in dataclasses.fields(RunConfig) if f.name == name)
 
 
 def _diff_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:
@@ -477,7 +494,7 @@ def load_run_config(
     base: RunConfig | None = None,
 ) -> RunConfig:
     """Defaults (or base) <- file <- ``--set`` overrides, validated."""
-    d = (base or RunConfig()).to_dict()
+    d = merge_config(_full_dict(), (base or RunConfig()).to_dict(), "config")
     if path is not None:
         d = merge_config(d, read_config_file(path), str(path))
     for item in overrides:

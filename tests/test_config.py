@@ -167,3 +167,16 @@ def test_parse_seeds() -> None:
     for bad in ("a", "3-1", "1,,2"):
         with pytest.raises(RunConfigError, match="--seeds"):
             parse_seeds(bad)
+
+
+def test_a_run_from_zero_names_no_source_run_in_its_config() -> None:
+    from hoapcom.config import RunConfig, load_run_config
+
+    d = RunConfig().to_dict()
+    assert "init_from" not in d["run"] and "init_policy" not in d["run"]
+    assert RunConfig.from_dict(d) == RunConfig()
+    phase2 = load_run_config(None, ['run.init_from="runs/a"', 'run.init_policy="best.npz"'])
+    d2 = phase2.to_dict()
+    assert d2["run"]["init_from"] == "runs/a" and d2["run"]["init_policy"] == "best.npz"
+    assert RunConfig.from_dict(d2) == phase2
+    assert RunConfig().result_differences(phase2) == ["run.init_from", "run.init_policy"]
