@@ -38,6 +38,14 @@ BEST_SELECTION = (
     "kept (checkpoints written before session 11 kept none, except the evaluation at their "
     "own episode, which played the checkpointed learner)"
 )
+#: the selection of an episodic learner's best.npz (hoapcom.episodic_seed)
+BEST_PLAY_SELECTION = (
+    "the deterministic play of the training (every candidate and every generation's mean) with "
+    "the largest ball momentum among those that neither fell nor jumped (the stand after the "
+    "episode included when sim.recovery_time > 0, a heel lift above sim.max_foot_tilt_deg a "
+    "fall); the earliest on a tie. The simulation is deterministic: best.npz replays that play "
+    "bit for bit"
+)
 _MOMENTUM, _FELL, _JUMPED = (EVAL_COLUMNS.index(c) for c in ("momentum", "fell", "jumped"))
 _EPISODE = EVAL_COLUMNS.index("episode")
 _WALL = METRICS_COLUMNS.index("wall_seconds")
@@ -96,7 +104,14 @@ def eval_row_dict(row: list[Any]) -> dict[str, Any]:
     return dict(zip(EVAL_COLUMNS, row, strict=True))
 
 
-def write_best_eval(out: Path, seed: int, row: list[Any] | None, n_candidates: int) -> None:
+def write_best_eval(
+    out: Path,
+    seed: int,
+    row: list[Any] | None,
+    n_candidates: int,
+    selection: str = BEST_SELECTION,
+    **extra: Any,
+) -> None:
     """best_eval.json: the selected evaluation row (or none) and the rule."""
     write_json_atomic(
         best_eval_path(out, seed),
@@ -105,7 +120,8 @@ def write_best_eval(out: Path, seed: int, row: list[Any] | None, n_candidates: i
             "episode": None if row is None else int(row[_EPISODE]),
             "evaluation": None if row is None else eval_row_dict(row),
             "evaluations_considered": n_candidates,
-            "selection": BEST_SELECTION,
+            "selection": selection,
+            **extra,
         },
     )
 
@@ -121,8 +137,10 @@ def read_best_eval(out: Path, seed: int) -> dict[str, Any] | None:
 def best_summary(out: Path, seeds: tuple[int, ...], baseline: float | None) -> dict[str, Any]:
     """summary.json's ``best_evaluated_policy``: per seed; mean, std, ratio if all have one."""
     per_seed: dict[str, Any] = {}
+    selection = BEST_SELECTION
     for s in seeds:
         d = read_best_eval(out, s)
+        selection = selection if d is None else d.get("selection", selection)
         ev = None if d is None else d.get("evaluation")
         per_seed[str(s)] = (
             None
@@ -133,7 +151,7 @@ def best_summary(out: Path, seeds: tuple[int, ...], baseline: float | None) -> d
             }
         )
     return {
-        "selection": BEST_SELECTION,
+        "selection": selection,
         "per_seed": per_seed,
         # no evaluation stood, or none kept its learner (checkpoints from before session 11)
         "seeds_without_best_policy": [s for s in seeds if per_seed[str(s)] is None],

@@ -12,19 +12,25 @@ as an actor-critic seed:
   its ``episode`` the number of training episodes that produced it;
 - ``seed_N/checkpoint.npz``: learner state (with its generator), both tables, wall time;
 - ``seed_N/final_eval.json``: the final mean played under the run's rules, and, if those
-  differ from the paper's, under the paper's own rule too (``paper_rule``).
+  differ from the paper's, under the paper's own rule too (``paper_rule``);
+- ``seed_N/best.npz`` and ``best_eval.json``: the best standing play of the whole training,
+  candidate or mean (:data:`hoapcom.best_policy.BEST_PLAY_SELECTION`), as a seed checkpoint
+  whose policy weights are that play's; ``python -m hoapcom.evaluate --policy`` replays it.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hoapcom.best_policy import BEST_PLAY_SELECTION, best_path, write_best_eval
 from hoapcom.config import RunConfig
 from hoapcom.evaluate import (
     finite_json,
@@ -74,12 +80,47 @@ def _new_learner(config: RunConfig, seed: int) -> EpisodicLearner:
     return make_episodic_learner(config.learner, np.random.default_rng(seed), theta0)
 
 
-def _load(out: Path, config: RunConfig, seed: int) -> tuple[EpisodicLearner, list, list, float]:
-    """(learner, metrics rows, eval rows, wall) from the seed's checkpoint, or fresh."""
+@dataclass
+class BestPlay:
+    """The best standing play so far: its weights and its evals.csv-style row."""
+
+    theta: np.ndarray
+    row: list[Any]  # EVAL_COLUMNS; episode = the play's training-episode index
+    what: str  # "candidate" or "mean"
+
+    @property
+    def momentum(self) -> float:
+        return float(self.row[EVAL_COLUMNS.index("momentum")])
+
+    def to_payload(self) -> dict[str, Any]:
+        return {"theta": self.theta, "row": self.row, "what": self.what}
+
+    @classmethod
+    def from_payload(cls, d: Any) -> BestPlay | None:
+        if d is None:
+            return None
+        return cls(np.asarray(d["theta"], dtype=float), list(d["row"]), str(d["what"]))
+
+
+def _better(best: BestPlay | None, theta: np.ndarray, row: list[Any], what: str) -> BestPlay | None:
+    """best, or the play (theta, row) if it stood and has a larger momentum (earliest on ties)."""
+    m = row[EVAL_COLUMNS.index("momentum")]
+    fell = row[EVAL_COLUMNS.index("fell")] or row[EVAL_COLUMNS.index("jumped")]
+    if m is None or fell or not math.isfinite(float(m)):
+        return best
+    if best is not None and float(m) <= best.momentum:
+        return best
+    return BestPlay(np.array(theta, dtype=float), list(row), what)
+
+
+def _load(
+    out: Path, config: RunConfig, seed: int
+) -> tuple[EpisodicLearner, list, list, float, BestPlay | None]:
+    """(learner, metrics rows, eval rows, wall, best play) from the seed's checkpoint, or fresh."""
     path = checkpoint_path(out, seed)
     if not path.exists():
         check_missing_checkpoint(out, config, seed)
-        return _new_learner(config, seed), [], [], 0.0
+        return _new_learner(config, seed), [], [], 0.0, None
     ck = read_seed_checkpoint(path)
     check_checkpoint(ck, config, seed)
     learner = ck.learner()
@@ -88,6 +129,7 @@ def _load(out: Path, config: RunConfig, seed: int) -> tuple[EpisodicLearner, lis
         rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
         evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
         wall = float(ck.payload["train_wall_seconds"])
+        best = BestPlay.from_payload(ck.payload.get("best_play"))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(
             f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
@@ -99,7 +141,7 @@ def _load(out: Path, config: RunConfig, seed: int) -> tuple[EpisodicLearner, lis
             f"evaluations for {learner.generation} generations of {learner.population}): "
             f"delete {path.parent} to retrain seed {seed}"
         )
-    return learner, rows, evals, wall
+    return learner, rows, evals, wall, best
 
 
 def _eval_row(seed: int, episode: int, play: Play) -> list[Any]:
@@ -180,7 +222,7 @@ def train_episodic_seed(
     sdir = seed_dir(out, seed)
     sdir.mkdir(parents=True, exist_ok=True)
     with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
-        learner, rows, evals, wall = _load(out, config, seed)
+        learner, rows, evals, wall, best = _load(out, config, seed)
         log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
@@ -189,7 +231,8 @@ def train_episodic_seed(
             candidates = learner.ask()
             e0 = learner.episodes
             t0 = time.perf_counter()
-            plays = executor.play([np.array(learner.theta), *candidates])
+            plays_theta = [np.array(learner.theta), *candidates]
+            plays = executor.play(plays_theta)
             dt = time.perf_counter() - t0
             mean, cand = plays[0], plays[1:]
             learner.tell([p.episode_return for p in cand])
@@ -198,10 +241,14 @@ def train_episodic_seed(
                 for i, p in enumerate(cand)
             ]
             new_eval = _eval_row(seed, e0, mean)
+            best = _better(best, plays_theta[0], new_eval, "mean")
+            for i, p in enumerate(cand):
+                best = _better(best, candidates[i], _eval_row(seed, e0 + i, p), "candidate")
             rows += new_rows
             evals.append(new_eval)
             wall += dt
             payload = _seed_payload(config, seed, learner.state_dict(), rows, evals, [], wall)
+            payload["best_play"] = None if best is None else best.to_payload()
             save_checkpoint(checkpoint_path(out, seed), payload)
             _append(log_path, new_rows)
             _append(eval_path, [new_eval])
@@ -221,3 +268,29 @@ def train_episodic_seed(
                 on_generation(seed, learner.generation)
         if evaluate and not final_eval_done(out, config, seed, learner.episodes):
             _final_eval(out, config, seed, learner, executor, env_factory)
+        if evaluate:
+            _write_best(out, config, seed, learner, rows, evals, wall, best)
+
+
+def _write_best(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    learner: EpisodicLearner,
+    rows: list[list[Any]],
+    evals: list[list[Any]],
+    wall: float,
+    best: BestPlay | None,
+) -> None:
+    """seed_N/best.npz (the seed checkpoint with the best play's weights) and best_eval.json."""
+    path = best_path(out, seed)
+    n_plays = len(rows) + len(evals)
+    if best is None:
+        path.unlink(missing_ok=True)
+        write_best_eval(out, seed, None, n_plays, BEST_PLAY_SELECTION)
+        return
+    state = {**learner.state_dict(), "theta": best.theta}
+    payload = _seed_payload(config, seed, state, rows, evals, [], wall)
+    payload["best_play"] = best.to_payload()
+    save_checkpoint(path, payload)
+    write_best_eval(out, seed, best.row, n_plays, BEST_PLAY_SELECTION, play=best.what)

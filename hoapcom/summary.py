@@ -136,7 +136,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "null if none did",
             "evaluation_episodes": sum(len(v) for v in evals.values()),
             "best_evaluated_policy": best_summary(out, config.seeds, b)
-            if config.eval_every
+            if config.eval_every or config.learner.episodic
             else None,
             "tail_averaged_policy": averaged_summary(out, config.seeds, b)
             if tail_applies(config)
@@ -244,8 +244,13 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     if best:
         missing = best.get("seeds_without_best_policy") or []
         eps = [v["episode"] for v in best["per_seed"].values() if v is not None]
+        label = (
+            "best standing play      "
+            if s.get("learner", "actor_critic") != "actor_critic"
+            else "best standing evaluation"
+        )
         print(
-            f"  best standing evaluation {f(best.get('momentum_mean'), '.4f')} +- "
+            f"  {label} {f(best.get('momentum_mean'), '.4f')} +- "
             f"{f(best.get('momentum_std'), '.4f')} kg m/s, ratio {f(best.get('ratio'), '.2f')} "
             f"(seed_N/best.npz, episodes {eps}"
             f"{f'; none for seeds {missing}' if missing else ''})"

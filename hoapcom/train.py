@@ -611,10 +611,13 @@ def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) ->
 
 #: the presets a new run can start from (hoapcom/presets/NAME.toml), with their --help line
 PRESETS = {
+    "cmaes": "separable CMA-ES from zero, 1000 episodes x 5 seeds, the stand after the episode "
+    "and a heel lift counted as falls",
+    "pgpe": "PGPE with the same rule, basis and budget",
     "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
     "seeds, the paper's episode rule)",
 }
-DEFAULT_PRESET = "paper"
+DEFAULT_PRESET = "cmaes"
 
 
 def preset_config(name: str) -> RunConfig:

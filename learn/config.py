@@ -92,8 +92,9 @@ class LearnerConfig:
     #   4 + 3 ln(n) = 18 for 200 weights
     cmaes_covariance: str = "auto"  # choose: "full" CMA-ES, "diagonal" (separable CMA-ES, for
     #   100 or more weights), "auto" = diagonal from 100 weights on
-    pgpe_lr_mean: float = 1.0  # choose: step of the mean per generation, in units of the
-    #   shaped-return-weighted perturbations (learn.pgpe)
+    pgpe_lr_mean: float = 3.0  # choose: step of the mean per generation, in units of the
+    #   shaped-return-weighted perturbations (learn.pgpe); 3 reaches a 200-weight quadratic
+    #   with 40 active weights as fast as separable CMA-ES (docs/learning.md)
     pgpe_lr_sigma: float = 0.2  # choose: step of each weight's search std along its gradient
     pgpe_sigma_max_change: float = 0.2  # choose: bound on the relative change of each search std
     #   per generation (0 < value <= 1)

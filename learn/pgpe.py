@@ -51,7 +51,7 @@ class PGPE(EpisodicLearner):
         rng: np.random.Generator,
         theta0: np.ndarray | None = None,
         *,
-        lr_mean: float = 1.0,
+        lr_mean: float = 3.0,
         lr_sigma: float = 0.2,
         sigma_max_change: float = 0.2,
         momentum: float = 0.0,

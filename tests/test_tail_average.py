@@ -207,7 +207,8 @@ def test_a_source_without_the_averaged_policy_is_a_clear_error(
 ) -> None:
     src = tmp_path / "plain"  # trained without evaluations: no averaged.npz
     train.run_training(_short_config("run.episodes=1"), src, progress=False, figures=False)
-    args = ["--out", str(tmp_path / "x"), "--no-progress", "--init-from", str(src)]
+    args = ["--out", str(tmp_path / "x"), "--no-progress", "--preset", "paper"]
+    args += ["--init-from", str(src)]
     for s in ("run.episodes=1", "run.seeds=[0]", 'run.init_policy="averaged.npz"'):
         args += ["--set", s]
     assert train.main(args) == 3

@@ -48,7 +48,7 @@ def _short_config(*extra: str) -> RunConfig:
 
 
 def _cli_args(out: Path, *extra: str) -> list[str]:
-    args = ["--out", str(out), "--no-progress", "--workers", "1"]
+    args = ["--out", str(out), "--no-progress", "--workers", "1", "--preset", "paper"]
     for s in SHORT:
         args += ["--set", s]
     return args + list(extra)

@@ -241,3 +241,49 @@ def test_the_progress_bar_counts_episodes_and_shows_the_mean_policy() -> None:
         assert bar.bar.n == 40 and "falls" in bar.bar.postfix and "fall/jump=3" in bar.bar.postfix
     finally:
         bar.close()
+
+
+def test_best_npz_replays_the_best_standing_play_bit_for_bit(run_1w: Path, tmp_path: Path) -> None:
+    best = json.loads((run_1w / "seed_0" / "best_eval.json").read_text())
+    assert best["play"] in ("candidate", "mean") and "largest ball momentum" in best["selection"]
+    plays = _rows(run_1w / "metrics.csv", drop=()) + _rows(
+        run_1w / "seed_0" / "evals.csv", drop=()
+    )
+    standing = [float(r["momentum"]) for r in plays if r["fell"] == "0" and r["jumped"] == "0"]
+    assert best["evaluation"]["momentum"] == max(standing)
+    code = evaluate_main(
+        ["--policy", str(run_1w / "seed_0" / "best.npz"), "--out", str(tmp_path / "b")]
+    )
+    assert code == 0
+    s = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert s["momentum"] == best["evaluation"]["momentum"]  # deterministic: the same play
+    summary = json.loads((run_1w / "summary.json").read_text())
+    assert summary["best_evaluated_policy"]["per_seed"]["0"]["momentum"] == s["momentum"]
+
+
+def test_presets() -> None:
+    from hoapcom.config import RunConfig
+
+    assert train.DEFAULT_PRESET == "cmaes"
+    assert train.preset_config("paper") == RunConfig()  # the paper's protocol: the defaults
+    cma, pgpe = train.preset_config("cmaes"), train.preset_config("pgpe")
+    assert cma.learner.kind == "cmaes" and pgpe.learner.kind == "pgpe"
+    assert cma.to_dict()["sim"] == pgpe.to_dict()["sim"]  # the same rule ...
+    assert cma.sim.recovery_time == 1.0 and cma.sim.max_foot_tilt_deg == 2.0
+    assert cma.run_dict() == pgpe.run_dict()  # ... budget and seeds
+    differ = {k for k, v in cma.learner.to_dict().items() if pgpe.learner.to_dict()[k] != v}
+    assert differ == {"kind", "cmaes_covariance"}  # ... and basis
+    assert not cma.init_from and "init_from" not in cma.to_dict()["run"]
+
+
+def test_the_cli_names_the_presets_and_refuses_one_on_resume(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit):
+        train.main(["--help"])
+    out = capsys.readouterr().out
+    for name in ("cmaes", "pgpe", "paper"):
+        assert name in out
+    assert "(default: cmaes)" in " ".join(out.split())
+    code = train.main(["--resume", str(tmp_path), "--preset", "paper"])
+    assert code == 2 and "a preset only starts new runs" in capsys.readouterr().err

@@ -61,7 +61,7 @@ def test_converges_on_a_10d_quadratic_within_its_budget(name: str) -> None:
 
 
 # |theta - optimum| reached within BUDGET with N(0, 0.1^2) noise on every return (from 2.1)
-NOISY_TOLERANCE = {"pgpe": 0.1, "cmaes-full": 0.4, "cmaes-diagonal": 0.4}
+NOISY_TOLERANCE = {"pgpe": 0.15, "cmaes-full": 0.4, "cmaes-diagonal": 0.4}
 
 
 @pytest.mark.parametrize("name", sorted(LEARNERS))
