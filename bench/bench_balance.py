@@ -17,11 +17,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from common import machine, table, time_calls, write_json  # noqa: E402
+from hoapcom.sim.config import SimConfig  # noqa: E402
 
 from hoapcom.control.balance import BalanceConfig, BalanceController  # noqa: E402
 from hoapcom.control.redundancy import RedundancyConfig  # noqa: E402
 from hoapcom.robot import load_hoap2  # noqa: E402
-from sim.config import SimConfig  # noqa: E402
 
 
 def main() -> None:

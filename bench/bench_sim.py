@@ -34,11 +34,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, table, write_json  # noqa: E402
-
-from sim.config import SimConfig  # noqa: E402
-from sim.episode import PunchEnv, run_episode  # noqa: E402
-from sim.policies import HoldPolicy  # noqa: E402
-from sim.world import World  # noqa: E402
+from hoapcom.sim.config import SimConfig  # noqa: E402
+from hoapcom.sim.episode import PunchEnv, run_episode  # noqa: E402
+from hoapcom.sim.policies import HoldPolicy  # noqa: E402
+from hoapcom.sim.world import World  # noqa: E402
 
 
 def _bare(world: World, n_ticks: int) -> float:

@@ -1,8 +1,9 @@
 """The run configuration of ``hoapcom.train`` and ``hoapcom.evaluate``: one frozen dataclass.
 
 :class:`RunConfig` holds the run's own fields (episodes, seeds, checkpoint cadence, the CoM-x
-state scaling) and the nested configurations of the learner (:class:`learn.LearnerConfig`), the
-simulator (:class:`sim.config.SimConfig`) and the balance controller
+state scaling) and the nested configurations of the learner
+(:class:`hoapcom.learn.LearnerConfig`), the
+simulator (:class:`hoapcom.sim.config.SimConfig`) and the balance controller
 (:class:`hoapcom.control.balance.BalanceConfig`). Defaults reproduce the paper.
 
 Sources of a configuration, later ones win:
@@ -16,7 +17,7 @@ Sources of a configuration, later ones win:
 Unknown sections or fields raise :class:`RunConfigError` naming the offending key and listing
 the valid ones; out-of-range values raise it naming the field, the value and the allowed range.
 
-This module is part of the composition root (it imports ``sim.config``, a plain dataclass
+This module is part of the composition root (it imports ``hoapcom.sim.config``, a plain dataclass
 module; PyBullet is not imported).
 """
 
@@ -36,10 +37,10 @@ from hoapcom.control.balance import BalanceConfig
 from hoapcom.control.compensation import ZmpCompensationConfig
 from hoapcom.control.pendulum import PendulumPidConfig
 from hoapcom.errors import ConfigError, HoapcomError
-from learn import LearnConfigError, LearnerConfig
-from learn.config import BASIS_FIELDS
-from sim.config import SimConfig
-from sim.errors import SimConfigError
+from hoapcom.learn import LearnConfigError, LearnerConfig
+from hoapcom.learn.config import BASIS_FIELDS
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.errors import SimConfigError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -220,7 +221,7 @@ class RunConfig:
         """The fields that make the features differ from ``other``'s ("learner.n_basis_t", ...).
 
         Weights (theta, w) learned under one of these values mean something else under
-        another: the basis (``learn.config.BASIS_FIELDS``) and the CoM-x scaling onto it.
+        another: the basis (``hoapcom.learn.config.BASIS_FIELDS``) and the CoM-x scaling onto it.
         """
         mine, theirs = self.learner.to_dict(), other.learner.to_dict()
         diffs = [f"learner.{k}" for k in BASIS_FIELDS if mine[k] != theirs[k]]

@@ -38,6 +38,7 @@ from hoapcom.evaluate import (
     read_seed_checkpoint,
     write_json_atomic,
 )
+from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner, save_checkpoint
 from hoapcom.rollouts import InProcessExecutor, Play, RolloutExecutor
 from hoapcom.run_folder import (
     EVAL_COLUMNS,
@@ -58,7 +59,6 @@ from hoapcom.seed_worker import (
     check_missing_checkpoint,
     read_init_source,
 )
-from learn import CheckpointError, EpisodicLearner, make_episodic_learner, save_checkpoint
 
 #: the paper's own rule for an episode: no stand after it, no heel-lift fall
 PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}

@@ -13,11 +13,11 @@ deterministically: the mean action, no exploration noise). Writes ``OUT/summary.
 episode's outcome (``momentum`` kg m/s, ``fell``, ``jumped``, ``zmp_margin_min`` m,
 ``foot_tilt_max_deg``, ``foot_slip_max_m`` m, ``sim_seconds``, ``wall_seconds``, ...) and the
 executed trajectory, and prints a readable summary. ``--snapshots`` also writes
-``OUT/snapshots.png``, the paper's Fig. 6 strip (needs ``sim.render.snapshot_strip``).
+``OUT/snapshots.png``, the paper's Fig. 6 strip (needs ``hoapcom.sim.render.snapshot_strip``).
 
 This module also holds the pieces ``hoapcom.train`` shares: the metre-to-box state adapter
-between :class:`sim.episode.PunchEnv` and the learner, the learned policy as a
-:class:`sim.policies.Policy`, the rollout that records a trajectory, and the reader of the
+between :class:`hoapcom.sim.episode.PunchEnv` and the learner, the learned policy as a
+:class:`hoapcom.sim.policies.Policy`, the rollout that records a trajectory, and the reader of the
 training checkpoints.
 """
 
@@ -43,7 +43,7 @@ import numpy as np
 
 from hoapcom.config import USER_ERRORS, RunConfig, add_config_arguments, load_run_config
 from hoapcom.errors import HoapcomError
-from learn import (
+from hoapcom.learn import (
     ActorCritic,
     AffineStateScaler,
     CheckpointError,
@@ -98,7 +98,8 @@ def make_scaler(config: RunConfig) -> AffineStateScaler:
 
 
 class LearnerEnv:
-    """A :class:`sim.episode.PunchEnv` seen as a ``learn.EpisodicEnv``: states in box units.
+    """A :class:`hoapcom.sim.episode.PunchEnv` seen as a ``hoapcom.learn.EpisodicEnv``: states
+    in box units.
 
     ``reset(seed)`` / ``step(action)`` forward to the wrapped env and map its state
     ``(CoM x [m], t [s])`` to ``(s_x [box units], t [s])`` with ``scaler``.
@@ -122,11 +123,12 @@ class LearnerEnv:
 
 
 class LearnedPolicy:
-    """A trained learner's deterministic policy clip(mu) as a ``sim.policies.Policy``.
+    """A trained learner's deterministic policy clip(mu) as a ``hoapcom.sim.policies.Policy``.
 
     Called with CoM x [m] (relative to the support-polygon centre) and t [s]; returns the
     target CoM x velocity [m/s]. ``learner`` is anything with ``mean_action(state)`` (an
-    :class:`learn.ActorCritic`, a :class:`learn.DeterministicPolicy`). Touches no learner state
+    :class:`hoapcom.learn.ActorCritic`, a :class:`hoapcom.learn.DeterministicPolicy`). Touches no
+    learner state
     and no random generator.
     """
 
@@ -149,7 +151,7 @@ def rollout(env: Any, policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]
     The trajectory holds, per 50 ms step, the time ``t`` [s] at its start, the state's CoM x
     ``com_x_m`` [m] and the ``action`` [m/s] (None: hold) and ``reward``.
     """
-    from sim.episode import run_episode
+    from hoapcom.sim.episode import run_episode
 
     transitions, outcome = run_episode(env, policy)
     trajectory: dict[str, list[Any]] = {
@@ -167,8 +169,8 @@ def plain_values(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def build_env(config: RunConfig, gui: bool = False) -> Any:
-    """A fresh :class:`sim.episode.PunchEnv` for config's sim and balance settings."""
-    from sim.episode import PunchEnv
+    """A fresh :class:`hoapcom.sim.episode.PunchEnv` for config's sim and balance settings."""
+    from hoapcom.sim.episode import PunchEnv
 
     return PunchEnv(config.sim, config.balance, gui=gui)
 
@@ -195,7 +197,7 @@ class SeedCheckpoint:
         """What the checkpoint plays deterministically: anything with ``mean_action(state)``.
 
         The actor-critic itself (its ``mean_action``), or an episodic learner's mean as a
-        :class:`learn.DeterministicPolicy`.
+        :class:`hoapcom.learn.DeterministicPolicy`.
         """
         if not self.config.learner.episodic:
             return ActorCritic.from_state_dict(self.learner_state)
@@ -357,7 +359,7 @@ def evaluate(
     gui: bool = False,
 ) -> dict[str, Any]:
     """Run the evaluation and write ``out_dir/summary.json``; returns the summary dict."""
-    from sim.policies import parse_policy
+    from hoapcom.sim.policies import parse_policy
 
     out = Path(out_dir)
     learner: ActorCritic | DeterministicPolicy | None = None
@@ -446,19 +448,21 @@ def finite_json(obj: Any) -> Any:
 
 
 def _snapshot_strip() -> Any:
-    """sim.render.snapshot_strip, imported lazily; EvaluateError if it is not available."""
+    """hoapcom.sim.render.snapshot_strip, imported lazily; EvaluateError if it is not available."""
     try:
-        render = importlib.import_module("sim.render")
+        render = importlib.import_module("hoapcom.sim.render")
     except ImportError as exc:
         raise EvaluateError(
-            f"--snapshots needs sim.render.snapshot_strip, which cannot be imported ({exc}); "
+            "--snapshots needs hoapcom.sim.render.snapshot_strip, which cannot be imported "
+            f"({exc}); "
             "run without --snapshots"
         ) from None
     fn = getattr(render, "snapshot_strip", None)
     if fn is None:
         raise EvaluateError(
-            "--snapshots needs sim.render.snapshot_strip(env, policy, times, path), which this "
-            "installation's sim.render does not define; run without --snapshots"
+            "--snapshots needs hoapcom.sim.render.snapshot_strip(env, policy, times, path), which "
+            "this "
+            "installation's hoapcom.sim.render does not define; run without --snapshots"
         )
     return fn
 

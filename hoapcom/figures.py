@@ -286,11 +286,11 @@ def plot_policy_map(
 ) -> Path:
     """Fig. 5: ``clip(mu)`` [m/s] over (t [s], CoM x [m]) with the executed trajectory.
 
-    ``learner_config`` is the :class:`learn.LearnerConfig` (basis, clip); ``theta``
+    ``learner_config`` is the :class:`hoapcom.learn.LearnerConfig` (basis, clip); ``theta``
     (n_features,) [m/s]; ``x_range_m`` the run's state range, mapped onto the box
     (x_low, x_high); ``trajectory`` a dict with ``t`` [s] and ``com_x_m`` [m] lists.
     """
-    from learn import GaussianBasis
+    from hoapcom.learn import GaussianBasis
 
     plt = _pyplot()
     path = Path(path)
@@ -384,7 +384,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                     learned=learned or None,
                 )
             )
-    from learn import LearnerConfig, load_checkpoint
+    from hoapcom.learn import LearnerConfig, load_checkpoint
 
     for ck in sorted(run.glob("seed_*/checkpoint.npz")):
         payload = load_checkpoint(ck)

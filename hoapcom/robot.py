@@ -26,7 +26,7 @@ import pinocchio as pin
 from hoapcom.errors import ConfigurationError, FrameNotFound, JointNotFound, ModelError
 
 #: Gravity [m/s^2], the one value the controller's models (the pendulum, the ZMP compensation's
-#: weight, the capture point) and the simulated world (sim.world) share.
+#: weight, the capture point) and the simulated world (hoapcom.sim.world) share.
 GRAVITY = 9.81
 
 __all__ = [

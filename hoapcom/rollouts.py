@@ -27,7 +27,7 @@ import numpy as np
 
 from hoapcom.config import RunConfig
 from hoapcom.evaluate import LearnedPolicy, build_env, finite_json, make_scaler, rollout
-from learn import DeterministicPolicy
+from hoapcom.learn import DeterministicPolicy
 
 EnvFactory = Callable[[RunConfig], Any]
 

@@ -43,6 +43,7 @@ from hoapcom.evaluate import (
     rollout,
     write_json_atomic,
 )
+from hoapcom.learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
 from hoapcom.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
@@ -61,7 +62,6 @@ from hoapcom.tail_average import (
     tail_states,
     write_averaged_eval,
 )
-from learn import ActorCritic, CheckpointError, DivergenceError, save_checkpoint
 
 
 @dataclass
@@ -426,7 +426,7 @@ def _periodic_eval(env: Any, learner: ActorCritic, scaler: Any, seed: int, episo
 
 def _baseline(job: Job, report: Callable[[tuple], None]) -> None:
     """The hold baseline (deterministic, shared by all seeds) into OUT/baseline.json."""
-    from sim.policies import HoldPolicy
+    from hoapcom.sim.policies import HoldPolicy
 
     config = RunConfig.from_dict(job.config, where="run config")
     env = _make_env(job, config)

@@ -1,7 +1,8 @@
 """Train the CoM-velocity policy on the punch task: ``python -m hoapcom.train``.
 
-The composition root: it wires the simulator (:class:`sim.episode.PunchEnv`, states in metres)
-to the learner (:class:`learn.ActorCritic`, states in box units) through
+The composition root: it wires the simulator (:class:`hoapcom.sim.episode.PunchEnv`, states in
+metres)
+to the learner (:class:`hoapcom.learn.ActorCritic`, states in box units) through
 :class:`hoapcom.evaluate.LearnerEnv`, runs every seed (in parallel processes with
 ``--workers``), checkpoints, evaluates the learned policies deterministically against the
 ``hold`` baseline and writes the run folder::
@@ -11,7 +12,7 @@ to the learner (:class:`learn.ActorCritic`, states in box units) through
     OUT/summary.json         baseline vs. learned momentum, ratio, convergence, falls, wall time
     OUT/baseline.json        the hold episode's outcome
     OUT/learning_curve.png   paper Fig. 4;  OUT/policy_map_seedN.png  paper Fig. 5
-    OUT/snapshots.png        paper Fig. 6 (the median seed's learned punch; needs sim.render)
+    OUT/snapshots.png        paper Fig. 6 (the median seed's learned punch; hoapcom.sim.render)
     OUT/sittings.jsonl       one line per sitting (start, elapsed, workers, interrupted?)
     OUT/seed_N/metrics.csv   live per-episode log of seed N (appended and flushed per episode)
     OUT/seed_N/checkpoint.npz   atomic checkpoint every run.checkpoint_every episodes
@@ -80,6 +81,7 @@ from hoapcom.evaluate import (
     read_seed_checkpoint,
     write_json_atomic,
 )
+from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 from hoapcom.rollouts import make_executor
 from hoapcom.run_folder import (
     EXIT_CHECKPOINT,
@@ -111,7 +113,6 @@ from hoapcom.seed_worker import (
 )
 from hoapcom.summary import build_summary, print_summary
 from hoapcom.tail_average import averaged_eval_done
-from learn import CheckpointError, DivergenceError, LearnError
 
 __all__ = [
     "METRICS_COLUMNS",
@@ -411,14 +412,17 @@ def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[s
 
 
 def _snapshots(out: Path, config: RunConfig, log: Callable[[str], None]) -> str | None:
-    """Fig. 6 for the seed with the median learned momentum, if sim.render is available."""
+    """Fig. 6 for the seed with the median learned momentum, if hoapcom.sim.render is available."""
     times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
     if not times:
         return None
     try:
-        from sim.render import snapshot_strip
+        from hoapcom.sim.render import snapshot_strip
     except ImportError as exc:
-        log(f"note: snapshots.png skipped: sim.render.snapshot_strip is not available ({exc})")
+        log(
+            "note: snapshots.png skipped: hoapcom.sim.render.snapshot_strip is not available "
+            f"({exc})"
+        )
         return None
     moms = {}
     for s in config.seeds:

@@ -6,24 +6,24 @@ The paper's per-step actor-critic (:class:`ActorCritic`) sees the simulator thro
 Depends on numpy, and on ``cma`` for CMA-ES.
 """
 
-from learn.actor_critic import ActorCritic
-from learn.basis import AffineStateScaler, GaussianBasis
-from learn.checkpoint import load_checkpoint, rng_from_state, rng_state, save_checkpoint
-from learn.cmaes import CMAES
-from learn.config import EPISODIC_KINDS, LEARNER_KINDS, LearnerConfig
-from learn.episodic import EpisodicLearner, centered_ranks
-from learn.errors import (
+from hoapcom.learn.actor_critic import ActorCritic
+from hoapcom.learn.basis import AffineStateScaler, GaussianBasis
+from hoapcom.learn.checkpoint import load_checkpoint, rng_from_state, rng_state, save_checkpoint
+from hoapcom.learn.cmaes import CMAES
+from hoapcom.learn.config import EPISODIC_KINDS, LEARNER_KINDS, LearnerConfig
+from hoapcom.learn.episodic import EpisodicLearner, centered_ranks
+from hoapcom.learn.errors import (
     CheckpointError,
     DivergenceError,
     LearnConfigError,
     LearnError,
     StateError,
 )
-from learn.fit import fit_weights
-from learn.interface import EpisodeStats, EpisodicEnv
-from learn.learners import episodic_learner_from_state, make_episodic_learner
-from learn.pgpe import PGPE
-from learn.policy import DeterministicPolicy, GaussianPolicy
+from hoapcom.learn.fit import fit_weights
+from hoapcom.learn.interface import EpisodeStats, EpisodicEnv
+from hoapcom.learn.learners import episodic_learner_from_state, make_episodic_learner
+from hoapcom.learn.pgpe import PGPE
+from hoapcom.learn.policy import DeterministicPolicy, GaussianPolicy
 
 __all__ = [
     "CMAES",

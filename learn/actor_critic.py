@@ -20,13 +20,18 @@ import math
 from typing import Any
 
 import numpy as np
-
-from learn.basis import GaussianBasis
-from learn.checkpoint import rng_from_state, rng_state
-from learn.config import LearnerConfig
-from learn.errors import CheckpointError, LearnConfigError, LearnError, StateError, divergence
-from learn.interface import EpisodeStats, EpisodicEnv
-from learn.policy import GaussianPolicy
+from hoapcom.learn.basis import GaussianBasis
+from hoapcom.learn.checkpoint import rng_from_state, rng_state
+from hoapcom.learn.config import LearnerConfig
+from hoapcom.learn.errors import (
+    CheckpointError,
+    LearnConfigError,
+    LearnError,
+    StateError,
+    divergence,
+)
+from hoapcom.learn.interface import EpisodeStats, EpisodicEnv
+from hoapcom.learn.policy import GaussianPolicy
 
 STATE_DICT_FORMAT = "learn.ActorCritic"
 STATE_DICT_VERSION = 1

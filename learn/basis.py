@@ -11,9 +11,8 @@ grid ``(n_x, n_t)``), so ``theta.reshape(basis.shape)`` is the policy map with s
 from __future__ import annotations
 
 import numpy as np
-
-from learn.config import LearnerConfig
-from learn.errors import LearnConfigError, StateError
+from hoapcom.learn.config import LearnerConfig
+from hoapcom.learn.errors import LearnConfigError, StateError
 
 
 class GaussianBasis:

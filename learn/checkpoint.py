@@ -17,8 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from learn.errors import CheckpointError, divergence
+from hoapcom.learn.errors import CheckpointError, divergence
 
 FORMAT_NAME = "hoapcom.learn.checkpoint"
 FORMAT_VERSION = 1

@@ -19,11 +19,10 @@ import math
 from typing import Any
 
 import numpy as np
-
-from learn.checkpoint import rng_from_state, rng_state
-from learn.config import COVARIANCES
-from learn.episodic import EpisodicLearner
-from learn.errors import CheckpointError, LearnConfigError
+from hoapcom.learn.checkpoint import rng_from_state, rng_state
+from hoapcom.learn.config import COVARIANCES
+from hoapcom.learn.episodic import EpisodicLearner
+from hoapcom.learn.errors import CheckpointError, LearnConfigError
 
 #: ``covariance="auto"`` uses the diagonal (separable) model from this many weights on
 DIAGONAL_FROM = 100

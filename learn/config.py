@@ -13,18 +13,17 @@ from dataclasses import dataclass
 from typing import Any, NoReturn
 
 import numpy as np
-
-from learn.errors import LearnConfigError
+from hoapcom.learn.errors import LearnConfigError
 
 _INT = (int, np.integer)
 _REAL = (int, float, np.integer, np.floating)
 
 
-#: learner.kind: the paper's actor-critic, or an episodic learner (learn.episodic)
+#: learner.kind: the paper's actor-critic, or an episodic learner (hoapcom.learn.episodic)
 LEARNER_KINDS = ("actor_critic", "pgpe", "cmaes")
 EPISODIC_KINDS = ("pgpe", "cmaes")
-COVARIANCES = ("auto", "full", "diagonal")  # learn.cmaes
-SHAPINGS = ("ranks", "baseline")  # learn.pgpe
+COVARIANCES = ("auto", "full", "diagonal")  # hoapcom.learn.cmaes
+SHAPINGS = ("ranks", "baseline")  # hoapcom.learn.pgpe
 
 # The fields that define the features: weights trained under one value of these mean something
 # else under another (ActorCritic.warm_start from another run needs them equal).
@@ -83,7 +82,8 @@ class LearnerConfig:
     # --- which learner (docs/learning.md) ---
     kind: str = "actor_critic"  # "actor_critic": the paper's per-step actor-critic (the fields
     #   above); "pgpe" or "cmaes": episodic search over the weights of the deterministic policy
-    #   clip(theta^T phi), each candidate played as one episode (learn.pgpe, learn.cmaes). The
+    #   clip(theta^T phi), each candidate played as one episode (hoapcom.learn.pgpe,
+    #   hoapcom.learn.cmaes). The
     #   episodic learners use sigma as the initial search std of every weight [m/s] and
     #   initial_mean as the start of theta; beta, alpha_v, eta, use_critic and the sigma decay
     #   are the actor-critic's only
@@ -93,7 +93,7 @@ class LearnerConfig:
     cmaes_covariance: str = "auto"  # choose: "full" CMA-ES, "diagonal" (separable CMA-ES, for
     #   100 or more weights), "auto" = diagonal from 100 weights on
     pgpe_lr_mean: float = 3.0  # choose: step of the mean per generation, in units of the
-    #   shaped-return-weighted perturbations (learn.pgpe); 3 reaches a 200-weight quadratic
+    #   shaped-return-weighted perturbations (hoapcom.learn.pgpe); 3 reaches a 200-weight quadratic
     #   with 40 active weights as fast as separable CMA-ES (docs/learning.md)
     pgpe_lr_sigma: float = 0.2  # choose: step of each weight's search std along its gradient
     pgpe_sigma_max_change: float = 0.2  # choose: bound on the relative change of each search std

@@ -9,7 +9,7 @@ Its current deterministic policy is the distribution's mean, :attr:`EpisodicLear
 Randomness comes only from the ``numpy.random.Generator`` given at construction, and
 :meth:`EpisodicLearner.state_dict` holds everything needed to continue bit for bit, the
 generator included. State dicts are plain dicts of numpy arrays and JSON values (no pickle),
-so :func:`learn.save_checkpoint` can store them.
+so :func:`hoapcom.learn.save_checkpoint` can store them.
 """
 
 from __future__ import annotations
@@ -19,8 +19,13 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-
-from learn.errors import CheckpointError, LearnConfigError, LearnError, StateError, divergence
+from hoapcom.learn.errors import (
+    CheckpointError,
+    LearnConfigError,
+    LearnError,
+    StateError,
+    divergence,
+)
 
 
 class EpisodicLearner(ABC):

@@ -1,4 +1,4 @@
-"""Exception hierarchy of the ``learn`` package.
+"""Exception hierarchy of the ``hoapcom.learn`` package.
 
 Every error raised by the learner derives from :class:`LearnError`, so a caller can catch the
 whole family at once; each message says what went wrong and what to do.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 
 class LearnError(Exception):
-    """Base class of every error raised by ``learn``."""
+    """Base class of every error raised by ``hoapcom.learn``."""
 
 
 class LearnConfigError(LearnError, ValueError):

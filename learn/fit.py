@@ -7,9 +7,8 @@ shows what the basis can represent, and serves as starting weights (``ActorCriti
 from __future__ import annotations
 
 import numpy as np
-
-from learn.basis import GaussianBasis
-from learn.errors import StateError
+from hoapcom.learn.basis import GaussianBasis
+from hoapcom.learn.errors import StateError
 
 
 def fit_weights(

@@ -1,6 +1,6 @@
 """The small interface through which the learner sees an episodic environment.
 
-The simulator (``sim``) never imports ``learn``; the composition root adapts it to
+The simulator (``hoapcom.sim``) never imports ``hoapcom.learn``; the composition root adapts it to
 :class:`EpisodicEnv`. States are ``(2,)`` arrays ``(s_x, t)`` in basis units (box units, s);
 actions are floats (target CoM x velocity, m/s); rewards are floats.
 """

@@ -1,17 +1,16 @@
-"""Build the learner a :class:`learn.LearnerConfig` names, fresh or from a state dict."""
+"""Build the learner a :class:`hoapcom.learn.LearnerConfig` names, fresh or from a state dict."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
-
-from learn.basis import GaussianBasis
-from learn.cmaes import CMAES
-from learn.config import LearnerConfig
-from learn.episodic import EpisodicLearner
-from learn.errors import CheckpointError, LearnConfigError
-from learn.pgpe import PGPE
+from hoapcom.learn.basis import GaussianBasis
+from hoapcom.learn.cmaes import CMAES
+from hoapcom.learn.config import LearnerConfig
+from hoapcom.learn.episodic import EpisodicLearner
+from hoapcom.learn.errors import CheckpointError, LearnConfigError
+from hoapcom.learn.pgpe import PGPE
 
 #: the state-dict format of each episodic learner kind
 EPISODIC_FORMATS = {PGPE.kind: PGPE.format, CMAES.kind: CMAES.format}
@@ -27,7 +26,8 @@ def make_episodic_learner(
     """
     if not config.episodic:
         raise LearnConfigError(
-            f"learner.kind = {config.kind!r} is not an episodic learner: use learn.ActorCritic",
+            f"learner.kind = {config.kind!r} is not an episodic learner: use "
+            "hoapcom.learn.ActorCritic",
             field="kind",
             value=config.kind,
         )

@@ -28,11 +28,10 @@ import math
 from typing import Any
 
 import numpy as np
-
-from learn.checkpoint import rng_from_state, rng_state
-from learn.config import SHAPINGS
-from learn.episodic import EpisodicLearner, centered_ranks
-from learn.errors import CheckpointError, LearnConfigError
+from hoapcom.learn.checkpoint import rng_from_state, rng_state
+from hoapcom.learn.config import SHAPINGS
+from hoapcom.learn.episodic import EpisodicLearner, centered_ranks
+from hoapcom.learn.errors import CheckpointError, LearnConfigError
 
 _SIGMA_FLOOR = 1e-12
 

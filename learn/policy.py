@@ -8,10 +8,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from learn.basis import GaussianBasis
-from learn.config import LearnerConfig
-from learn.errors import LearnConfigError, StateError
+from hoapcom.learn.basis import GaussianBasis
+from hoapcom.learn.config import LearnerConfig
+from hoapcom.learn.errors import LearnConfigError, StateError
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -121,7 +120,7 @@ class DeterministicPolicy:
     """The deterministic policy ``clip(theta^T phi(x))`` of a weight vector (no exploration).
 
     What an episodic learner's candidates and mean are played as, and what every learner is
-    evaluated as: the same arithmetic as :meth:`learn.ActorCritic.mean_action`. ``episode``
+    evaluated as: the same arithmetic as :meth:`hoapcom.learn.ActorCritic.mean_action`. ``episode``
     records how many training episodes produced ``theta`` (for reports).
     """
 

@@ -1,6 +1,6 @@
 """PyBullet simulation of the HOAP-2 ball punch: world, sensors, episode, policies.
 
-Depends on :mod:`hoapcom` and PyBullet. ``sim.gym_env`` (optional extra ``hoapcom[gym]``)
+Depends on :mod:`hoapcom` and PyBullet. ``hoapcom.sim.gym_env`` (optional extra ``hoapcom[gym]``)
 registers the Gymnasium id ``hoapcom/Punch-v0`` when gymnasium is installed.
 """
 
@@ -9,6 +9,6 @@ try:  # optional extra hoapcom[gym]: registers the Gymnasium id "hoapcom/Punch-v
 except ImportError:
     pass
 else:
-    from sim.gym_env import register as _register_gym
+    from hoapcom.sim.gym_env import register as _register_gym
 
     _register_gym()

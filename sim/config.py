@@ -10,7 +10,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from sim.errors import SimConfigError
+from hoapcom.sim.errors import SimConfigError
 
 
 def _check(name: str, value: object, ok: bool, allowed: str) -> None:

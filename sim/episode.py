@@ -1,10 +1,11 @@
 """The ball-punch episode (METHOD.md 4-5): world + balance controller + a CoM-velocity policy.
 
 :class:`PunchEnv` is the environment the learner trains in. Its interface is the small one that
-``learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state, reward, done,
+``hoapcom.learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state,
+reward, done,
 info)``), with the state in metres and seconds: ``(CoM x relative to the support-polygon centre
 [m], t [s])``. One step is one learning period (50 ms). :func:`run_episode` plays a whole episode
-with a :class:`~sim.policies.Policy` and returns the transitions and an :class:`Outcome`.
+with a :class:`~hoapcom.sim.policies.Policy` and returns the transitions and an :class:`Outcome`.
 """
 
 from __future__ import annotations
@@ -17,14 +18,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pybullet as pb
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.errors import PolicyError
+from hoapcom.sim.policies import Policy
+from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
 from hoapcom.control.zmp import measured_zmp, support_polygon_margin
 from hoapcom.errors import SolverError
-from sim.config import SimConfig
-from sim.errors import PolicyError
-from sim.policies import Policy
-from sim.world import World
 
 __all__ = ["Outcome", "PunchEnv", "Transition", "run_episode"]
 

@@ -1,4 +1,4 @@
-"""Exceptions of the ``sim`` package."""
+"""Exceptions of the ``hoapcom.sim`` package."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The punch task as a Gymnasium environment (optional extra: ``pip install "hoapcom[gym]"``).
 
-:class:`PunchGymEnv` wraps :class:`sim.episode.PunchEnv` for learners other than ours:
+:class:`PunchGymEnv` wraps :class:`hoapcom.sim.episode.PunchEnv` for learners other than ours:
 
 - observation: ``Box((2,), float64)`` = (CoM x relative to the support-polygon centre [m],
   t [s]), bounds ``[-0.5, 0.5] m`` x ``[0, episode_length + control_dt] s``. The episode ends
@@ -9,7 +9,7 @@
   of headroom covering the float rounding of the simulated clock.
 - action: ``Box((1,), float64)``, the target CoM x velocity [m/s] in
   ``[-action_bound, action_bound]`` (default 0.3 m/s). Actions outside are clipped to the box;
-  a non-finite action raises :class:`sim.errors.PolicyError`. The box is in physical units,
+  a non-finite action raises :class:`hoapcom.sim.errors.PolicyError`. The box is in physical units,
   not normalised to [-1, 1]: wrap with ``gymnasium.wrappers.RescaleAction`` if a learner wants
   that. Gymnasium cannot express PunchEnv's "hold" (``None``) action; 0 m/s is not hold.
 - one step = one learning period (50 ms), 80 steps per default episode.
@@ -19,13 +19,14 @@
   and t is in the observation, so the last state is a true terminal state (no value to bootstrap
   past it). ``truncated`` is always False; the registered id has no ``TimeLimit`` wrapper.
 - ``info``: ``{"t": s, "reason": None | "jumped" | "fell" | "end"}`` every step, plus
-  ``"outcome"`` (:meth:`sim.episode.Outcome.to_dict`: momentum, fell, jumped, ZMP margin, ...)
+  ``"outcome"`` (:meth:`hoapcom.sim.episode.Outcome.to_dict`: momentum, fell, jumped, ZMP
+  margin, ...)
   on the last step.
 - ``reset(seed=, options=)``: the simulation is deterministic, so ``seed`` only seeds
   ``self.np_random`` (Gymnasium's contract); no option is read, an unknown key raises.
-- ``render_mode``: None or ``"rgb_array"`` (:func:`sim.render.render_rgb`, headless).
+- ``render_mode``: None or ``"rgb_array"`` (:func:`hoapcom.sim.render.render_rgb`, headless).
 
-Register it with :func:`register` (``sim`` does on import when gymnasium is installed), then
+Register it with :func:`register` (``hoapcom.sim`` does on import when gymnasium is installed), then
 ``gymnasium.make("hoapcom/Punch-v0", config=SimConfig(...))``.
 """
 
@@ -37,13 +38,13 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-
-from sim.config import SimConfig
-from sim.errors import PolicyError
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.errors import PolicyError
 
 if TYPE_CHECKING:
+    from hoapcom.sim.render import Camera
+
     from hoapcom.control.balance import BalanceConfig
-    from sim.render import Camera
 
 __all__ = ["ENV_ID", "PunchGymEnv", "register"]
 
@@ -52,7 +53,8 @@ COM_X_BOUND = 0.5  # m, observation bound on CoM x (a fall ends the episode well
 
 
 class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Gymnasium view of :class:`sim.episode.PunchEnv` (see the module docstring for the spaces).
+    """Gymnasium view of :class:`hoapcom.sim.episode.PunchEnv` (the module docstring gives the
+    spaces).
 
     ``config``/``balance`` configure the world and controller (defaults: the paper's values);
     ``action_bound`` [m/s] is the half-width of the action box; ``render_width``,
@@ -79,7 +81,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(
                 f"action_bound = {action_bound!r} m/s is out of range: must be in (0, 1]"
             )
-        from sim.episode import PunchEnv  # PyBullet and the controller: only when built
+        from hoapcom.sim.episode import PunchEnv  # PyBullet and the controller: only when built
 
         self.config = cfg = config or SimConfig()
         self.render_mode = render_mode
@@ -99,7 +101,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
 
     @property
     def punch_env(self) -> Any:
-        """The wrapped :class:`sim.episode.PunchEnv` (world, controller, outcome)."""
+        """The wrapped :class:`hoapcom.sim.episode.PunchEnv` (world, controller, outcome)."""
         if self._env is None:
             raise RuntimeError("the environment is closed")
         return self._env
@@ -139,7 +141,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
         """(H, W, 3) uint8 frame of the current state for ``render_mode="rgb_array"``, else None."""
         if self.render_mode != "rgb_array":
             return None
-        from sim.render import render_rgb
+        from hoapcom.sim.render import render_rgb
 
         w, h = self.render_size
         return render_rgb(self.punch_env.world, w, h, self.camera)
@@ -161,5 +163,5 @@ def register() -> bool:
     except ImportError:  # pragma: no cover - this module imports gymnasium already
         return False
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="sim.gym_env:PunchGymEnv")
+        gymnasium.register(id=ENV_ID, entry_point="hoapcom.sim.gym_env:PunchGymEnv")
     return True

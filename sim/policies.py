@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import Protocol, runtime_checkable
 
-from sim.errors import PolicyError
+from hoapcom.sim.errors import PolicyError
 
 
 @runtime_checkable

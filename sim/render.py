@@ -21,12 +21,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as pb
-
-from sim.policies import Policy
+from hoapcom.sim.policies import Policy
 
 if TYPE_CHECKING:
-    from sim.episode import PunchEnv
-    from sim.world import World
+    from hoapcom.sim.episode import PunchEnv
+    from hoapcom.sim.world import World
 
 __all__ = ["FIG6_TIMES", "Camera", "render_rgb", "snapshot_strip"]
 
@@ -195,7 +194,7 @@ def snapshot_strip(
     """Play one episode of ``env`` with ``policy`` and save frames at ``times`` [s] as a PNG strip.
 
     ``policy`` is a callable ``(com_x [m], t [s]) -> target CoM x velocity [m/s] or None`` (see
-    :mod:`sim.policies`). Each frame is rendered at the control tick nearest its time (1 ms
+    :mod:`hoapcom.sim.policies`). Each frame is rendered at the control tick nearest its time (1 ms
     resolution with the default ``control_dt``) and labelled with the time it shows. Episodes
     start from a snapshot at ``t = policy_start`` (0.5 s), so a time before that is rendered at
     ``policy_start``; a time after the episode ended (its end time, or a fall or jump) is

@@ -5,7 +5,8 @@ once; :meth:`World.reset` restores a saved, settled standing state without reloa
 every episode starts from the same state bit for bit.
 
 Only the contacts that matter are computed (collision groups, filtered in the broadphase):
-soles-floor, and right fist/forearm-ball. A fall is detected from the CoM (``sim.episode``), not
+soles-floor, and right fist/forearm-ball. A fall is detected from the CoM
+(``hoapcom.sim.episode``), not
 from contacts, so no other pair is needed.
 """
 
@@ -17,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import pybullet as pb
+from hoapcom.sim.config import SimConfig
 
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot, load_hoap2
-from sim.config import SimConfig
 
 # collision groups (bit masks)
 _FLOOR, _SOLE, _STRIKER, _BALL, _NONE = 1, 2, 4, 8, 16

@@ -12,13 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hoapcom.learn import CheckpointError, load_checkpoint, save_checkpoint
 
 from hoapcom import train
 from hoapcom.best_policy import BEST_SELECTION, best_summary, select_best, write_best_eval
 from hoapcom.evaluate import main as evaluate_main
 from hoapcom.evaluate import read_seed_checkpoint
 from hoapcom.run_folder import EVAL_COLUMNS
-from learn import CheckpointError, load_checkpoint, save_checkpoint
 
 from .test_train import ToyEnv, _assert_same_learner, _rows, _short_config, _stop_after_third
 

@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hoapcom.learn import LearnerConfig
+from hoapcom.sim.config import SimConfig
 
 from hoapcom.config import (
     RunConfig,
@@ -15,8 +17,6 @@ from hoapcom.config import (
     parse_seeds,
 )
 from hoapcom.control.balance import BalanceConfig
-from learn import LearnerConfig
-from sim.config import SimConfig
 
 
 def test_defaults_are_the_papers() -> None:

@@ -40,7 +40,7 @@ def test_hold_writes_summary_with_the_required_keys(tmp_path: Path, capsys: Any)
 
 
 def test_snapshots_write_a_png_strip(tmp_path: Path) -> None:
-    pytest.importorskip("sim.render")
+    pytest.importorskip("hoapcom.sim.render")
     args = _args("--set", "run.snapshot_times=[1.2, 1.5]", "--snapshots")
     assert main([*args, "--policy", "constant:0.02", "--out", str(tmp_path)]) == 0
     data = (tmp_path / "snapshots.png").read_bytes()
@@ -51,7 +51,7 @@ def test_snapshots_write_a_png_strip(tmp_path: Path) -> None:
 def test_snapshots_without_a_renderer_is_a_clear_error(
     tmp_path: Path, capsys: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setitem(sys.modules, "sim.render", None)  # import fails
+    monkeypatch.setitem(sys.modules, "hoapcom.sim.render", None)  # import fails
     args = _args("--set", "run.snapshot_times=[1.2]", "--snapshots")
     code = main([*args, "--policy", "hold", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -86,7 +86,7 @@ def test_corrupt_or_foreign_checkpoint_is_a_clear_error(tmp_path: Path, capsys: 
     bad.write_bytes(b"PK\x03\x04 not really a zip")
     assert main(["--policy", str(bad), "--out", str(tmp_path / "o")]) == 3
     assert "corrupt" in capsys.readouterr().err
-    from learn import save_checkpoint
+    from hoapcom.learn import save_checkpoint
 
     foreign = save_checkpoint(tmp_path / "foreign.npz", {"theta": np.zeros(3)})
     assert main(["--policy", str(foreign), "--out", str(tmp_path / "o")]) == 3

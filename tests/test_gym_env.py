@@ -12,10 +12,9 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
-
-from sim.config import SimConfig  # noqa: E402
-from sim.errors import PolicyError  # noqa: E402
-from sim.gym_env import ENV_ID, PunchGymEnv, register  # noqa: E402
+from hoapcom.sim.config import SimConfig  # noqa: E402
+from hoapcom.sim.errors import PolicyError  # noqa: E402
+from hoapcom.sim.gym_env import ENV_ID, PunchGymEnv, register  # noqa: E402
 
 CFG = SimConfig(episode_length=3.6)
 
@@ -31,7 +30,7 @@ def env() -> PunchGymEnv:
 def test_registered_once() -> None:
     assert register() and register()
     assert ENV_ID in gym.registry
-    assert gym.registry[ENV_ID].entry_point == "sim.gym_env:PunchGymEnv"
+    assert gym.registry[ENV_ID].entry_point == "hoapcom.sim.gym_env:PunchGymEnv"
 
 
 def test_check_env_passes_without_warnings(env: PunchGymEnv) -> None:
@@ -98,8 +97,8 @@ def test_bad_construction_and_options(env: PunchGymEnv) -> None:
 def test_sim_imports_without_gymnasium() -> None:
     code = (
         "import sys; sys.modules['gymnasium'] = None\n"
-        "import sim, sim.episode, sim.render\n"
-        "try:\n    import sim.gym_env\nexcept ImportError:\n    print('ok')\n"
+        "import sim, hoapcom.sim.episode, hoapcom.sim.render\n"
+        "try:\n    import hoapcom.sim.gym_env\nexcept ImportError:\n    print('ok')\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

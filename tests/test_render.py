@@ -6,11 +6,17 @@ import matplotlib.image as mpimg
 import numpy as np
 import pybullet as pb
 import pytest
-
-from sim.config import SimConfig
-from sim.episode import PunchEnv, run_episode
-from sim.policies import HoldPolicy
-from sim.render import STRIP_GAP_PX, STRIP_LABEL_PX, Camera, render_rgb, snapshot_strip, strip_size
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.episode import PunchEnv, run_episode
+from hoapcom.sim.policies import HoldPolicy
+from hoapcom.sim.render import (
+    STRIP_GAP_PX,
+    STRIP_LABEL_PX,
+    Camera,
+    render_rgb,
+    snapshot_strip,
+    strip_size,
+)
 
 W, H = 160, 120
 

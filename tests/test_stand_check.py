@@ -10,9 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from hoapcom.sim.episode import run_episode
 
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
-from sim.episode import run_episode
 
 from .conftest import REPO
 

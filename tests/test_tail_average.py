@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hoapcom.learn import load_checkpoint
 
 from hoapcom import train
 from hoapcom.config import RunConfig, RunConfigError
@@ -27,7 +28,6 @@ from hoapcom.tail_average import (
     tail_states,
     write_averaged_eval,
 )
-from learn import load_checkpoint
 
 from .test_train import _assert_same_learner, _short_config
 

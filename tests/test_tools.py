@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hoapcom.sim.episode import run_episode
+from hoapcom.sim.policies import parse_policy
 
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
-from sim.episode import run_episode
-from sim.policies import parse_policy
 
 from .conftest import REPO
 

@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hoapcom.learn import load_checkpoint, save_checkpoint
+from hoapcom.sim.episode import Outcome
 
 from hoapcom import train
 from hoapcom.config import RunConfig, load_run_config
 from hoapcom.evaluate import main as evaluate_main
 from hoapcom.evaluate import read_seed_checkpoint
-from learn import load_checkpoint, save_checkpoint
-from sim.episode import Outcome
 
 from .test_run_folder import FIRST_EVAL_COLUMNS
 

@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hoapcom.learn import CheckpointError, load_checkpoint
+from hoapcom.sim.episode import PunchEnv
 
 from hoapcom import train
 from hoapcom.config import RunConfig, RunConfigError, load_run_config
 from hoapcom.evaluate import main as evaluate_main
 from hoapcom.evaluate import read_seed_checkpoint
-from learn import CheckpointError, load_checkpoint
-from sim.episode import PunchEnv
 
 from .test_train import SHORT, _rows, _spawn_train
 
@@ -246,9 +246,7 @@ def test_the_progress_bar_counts_episodes_and_shows_the_mean_policy() -> None:
 def test_best_npz_replays_the_best_standing_play_bit_for_bit(run_1w: Path, tmp_path: Path) -> None:
     best = json.loads((run_1w / "seed_0" / "best_eval.json").read_text())
     assert best["play"] in ("candidate", "mean") and "largest ball momentum" in best["selection"]
-    plays = _rows(run_1w / "metrics.csv", drop=()) + _rows(
-        run_1w / "seed_0" / "evals.csv", drop=()
-    )
+    plays = _rows(run_1w / "metrics.csv", drop=()) + _rows(run_1w / "seed_0" / "evals.csv", drop=())
     standing = [float(r["momentum"]) for r in plays if r["fell"] == "0" and r["jumped"] == "0"]
     assert best["evaluation"]["momentum"] == max(standing)
     code = evaluate_main(

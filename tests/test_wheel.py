@@ -37,9 +37,12 @@ def wheel(tmp_path_factory) -> str:
 def test_wheel_contains_urdf_and_packages(wheel: str) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     assert "hoapcom/urdf/hoap2.urdf" in names
-    for pkg in ("hoapcom/kinematics.py", "sim/__init__.py", "learn/__init__.py"):
+    for pkg in ("hoapcom/kinematics.py", "hoapcom/sim/__init__.py", "hoapcom/learn/__init__.py"):
         assert pkg in names, pkg
-    assert not any(n.startswith("tests/") for n in names)
+    # one import name: nothing installs as a generic top-level package (sim, learn, tests)
+    assert {n.split("/")[0] for n in names if "/" in n} <= {"hoapcom"} | {
+        n.split("/")[0] for n in names if n.split("/")[0].endswith(".dist-info")
+    }
 
 
 def test_installed_wheel_loads_model(wheel: str, tmp_path) -> None:

@@ -3,9 +3,9 @@
 Usage: python tools/fit_profile.py OUT_DIR SPEC [--fit box|trajectory] [--rounds N] [--ridge R]
        [--max-tilt DEG] [--template RUN] [--seeds 0-4] [--set learner.n_basis_t=20 ...]
 
-SPEC is a ``sim.policies.parse_policy`` spec that depends on time only (``constant:V@T0-T1``
+SPEC is a ``hoapcom.sim.policies.parse_policy`` spec that depends on time only (``constant:V@T0-T1``
 windows; 0 m/s outside them, as the learner has no "hold"). Two ways to fit theta by least
-squares (``learn.fit_weights``) to the profile's velocity:
+squares (``hoapcom.learn.fit_weights``) to the profile's velocity:
 
 - ``--fit box`` (default): at every decision time (every ``sim.learning_dt``) on an even grid of
   CoM x over the whole state box. The fitted mean comes out independent of x (up to the ridge):
@@ -41,18 +41,18 @@ import time
 from pathlib import Path
 
 import numpy as np
+from hoapcom.learn import ActorCritic, CheckpointError, GaussianBasis, fit_weights, save_checkpoint
+from hoapcom.sim.episode import run_episode
+from hoapcom.sim.errors import PolicyError
+from hoapcom.sim.policies import parse_policy
 
 from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config, parse_seeds
 from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
 from hoapcom.run_folder import checkpoint_path
-from learn import ActorCritic, CheckpointError, GaussianBasis, fit_weights, save_checkpoint
-from sim.episode import run_episode
-from sim.errors import PolicyError
-from sim.policies import parse_policy
 
 ap = argparse.ArgumentParser(prog="python tools/fit_profile.py")
 ap.add_argument("out", type=Path, help="folder for seed_N/checkpoint.npz and rounds.jsonl")
-ap.add_argument("spec", help="a time-only sim.policies.parse_policy spec")
+ap.add_argument("spec", help="a time-only hoapcom.sim.policies.parse_policy spec")
 ap.add_argument("--template", type=Path, default=Path("docs/results/repro"), metavar="RUN")
 ap.add_argument("--seeds", default="0-4", help="seeds to write checkpoints for (default 0-4)")
 ap.add_argument("--fit", choices=("box", "trajectory"), default="box", help="see above")

@@ -1,7 +1,7 @@
 """Open-loop CoM-velocity profiles: what momentum the stack allows without learning.
 
 Usage: python tools/profile_search.py OUT.jsonl [--set SECTION.FIELD=VALUE ...] SPEC [SPEC ...]
-Each SPEC is a ``sim.policies.parse_policy`` spec (``hold``, ``constant:V@T0-T1``, several
+Each SPEC is a ``hoapcom.sim.policies.parse_policy`` spec (``hold``, ``constant:V@T0-T1``, several
 windows joined by ``+``). One JSON line per spec: momentum, hit time, falls/jumps, ZMP margin,
 foot tilt and slip (degrees of tilt mean a heel left the floor: not a fall by the episode's
 rule, but not "feet flat" either), CoM range and the overrides. ``--set`` takes the overrides
@@ -21,10 +21,10 @@ import math
 import time
 
 import numpy as np
+from hoapcom.sim.episode import PunchEnv, run_episode
+from hoapcom.sim.policies import Policy, parse_policy
 
 from hoapcom.config import add_config_arguments, load_run_config
-from sim.episode import PunchEnv, run_episode
-from sim.policies import Policy, parse_policy
 
 
 class NoisyPolicy:
@@ -41,7 +41,7 @@ class NoisyPolicy:
 
 ap = argparse.ArgumentParser(prog="python tools/profile_search.py")
 ap.add_argument("out", help="JSON-lines file to append to")
-ap.add_argument("specs", nargs="+", metavar="SPEC", help="sim.policies.parse_policy specs")
+ap.add_argument("specs", nargs="+", metavar="SPEC", help="hoapcom.sim.policies.parse_policy specs")
 add_config_arguments(ap, "TOML for the sim / balance settings", "sim.ball_stiffness=2e4")
 ap.add_argument(
     "--noise",

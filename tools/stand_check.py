@@ -25,6 +25,9 @@ import sys
 import time
 from pathlib import Path
 
+from hoapcom.learn import CheckpointError
+from hoapcom.sim.episode import run_episode
+
 from hoapcom.config import USER_ERRORS, add_config_arguments
 from hoapcom.control.pendulum import capture_point
 from hoapcom.evaluate import (
@@ -35,8 +38,6 @@ from hoapcom.evaluate import (
     make_scaler,
     read_seed_checkpoint,
 )
-from learn import CheckpointError
-from sim.episode import run_episode
 
 ap = argparse.ArgumentParser(prog="python tools/stand_check.py")
 ap.add_argument("out", type=Path, help="JSON-lines file, one line per seed (appended)")

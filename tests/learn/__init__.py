@@ -1,4 +1,4 @@
-"""Tests of the ``learn`` package, and the toy environments with known optima they share."""
+"""Tests of the ``hoapcom.learn`` package, and the toy environments with known optima they share."""
 
 from __future__ import annotations
 

@@ -7,8 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from learn import (
+from hoapcom.learn import (
     ActorCritic,
     DivergenceError,
     EpisodicEnv,
@@ -17,6 +16,7 @@ from learn import (
     LearnError,
     StateError,
 )
+
 from tests.learn import ContextBandit, LinearQuadraticEnv, bandit_optimum
 
 SMALL = LearnerConfig(n_basis_x=3, n_basis_t=4, sigma=0.1, eta=2.0, alpha_v=0.3, beta=0.9)

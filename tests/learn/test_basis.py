@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from learn import AffineStateScaler, GaussianBasis, LearnConfigError, LearnerConfig, StateError
+from hoapcom.learn import (
+    AffineStateScaler,
+    GaussianBasis,
+    LearnConfigError,
+    LearnerConfig,
+    StateError,
+)
 
 
 @pytest.fixture

@@ -10,8 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from learn import (
+from hoapcom.learn import (
     ActorCritic,
     CheckpointError,
     DivergenceError,
@@ -22,6 +21,7 @@ from learn import (
     rng_state,
     save_checkpoint,
 )
+
 from tests.learn import LinearQuadraticEnv
 
 CFG = LearnerConfig(n_basis_x=4, n_basis_t=8, sigma=0.1, eta=1.0, alpha_v=0.3)
@@ -201,7 +201,7 @@ def test_state_dict_mid_episode_is_refused() -> None:
 def test_a_checkpoint_written_before_a_field_existed_still_loads() -> None:
     # Checkpoints of earlier versions lack later LearnerConfig fields (e.g. sigma_final); their
     # defaults keep the old behaviour, so the state dict must still load into the same config.
-    from learn import ActorCritic, LearnerConfig
+    from hoapcom.learn import ActorCritic, LearnerConfig
 
     ac = ActorCritic(LearnerConfig(n_basis_x=3, n_basis_t=3), np.random.default_rng(0))
     d = ac.state_dict()

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from learn import LearnConfigError, LearnerConfig
+from hoapcom.learn import LearnConfigError, LearnerConfig
 
 
 def test_defaults_are_the_documented_values() -> None:

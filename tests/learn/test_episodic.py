@@ -7,8 +7,7 @@ import math
 
 import numpy as np
 import pytest
-
-from learn import (
+from hoapcom.learn import (
     CMAES,
     PGPE,
     CheckpointError,

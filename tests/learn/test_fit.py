@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from learn import GaussianBasis, LearnerConfig, StateError, fit_weights
+from hoapcom.learn import GaussianBasis, LearnerConfig, StateError, fit_weights
 
 
 @pytest.fixture

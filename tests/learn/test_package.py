@@ -1,4 +1,4 @@
-"""The learn package depends on numpy alone, plus ``cma`` in its CMA-ES module, and exports its
+"""hoapcom.learn depends on numpy alone, plus ``cma`` in its CMA-ES module, and exports its
 public names."""
 
 from __future__ import annotations
@@ -8,20 +8,25 @@ import subprocess
 import sys
 from pathlib import Path
 
-import learn
+import hoapcom.learn
 
-LEARN_DIR = Path(learn.__file__).resolve().parent
+LEARN_DIR = Path(hoapcom.learn.__file__).resolve().parent
+
+
+def _top(module: str) -> str:
+    """The import's package: hoapcom.learn for its own modules, else the top-level name."""
+    return "hoapcom.learn" if module.startswith("hoapcom.learn") else module.split(".")[0]
 
 
 def test_sources_import_only_stdlib_numpy_and_learn() -> None:
-    allowed = set(sys.stdlib_module_names) | {"numpy", "learn", "__future__"}
+    allowed = set(sys.stdlib_module_names) | {"numpy", "hoapcom.learn", "__future__"}
     seen = set()
     for path in sorted(LEARN_DIR.glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
             if isinstance(node, ast.Import):
-                seen |= {(path.name, a.name.split(".")[0]) for a in node.names}
+                seen |= {(path.name, _top(a.name)) for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                seen.add((path.name, node.module.split(".")[0]))
+                seen.add((path.name, _top(node.module)))
     bad = sorted((f, m) for f, m in seen if m not in allowed and (f, m) != ("cmaes.py", "cma"))
     assert not bad, f"learn imports outside numpy/stdlib: {bad}"
     assert ("cmaes.py", "cma") in seen  # the CMA-ES engine is the library's, not ours
@@ -30,9 +35,11 @@ def test_sources_import_only_stdlib_numpy_and_learn() -> None:
 
 def test_importing_learn_loads_no_heavy_dependency() -> None:
     code = (
-        "import sys, learn\n"
-        "heavy = {'scipy', 'pybullet', 'pinocchio', 'hoapcom', 'sim', 'qpsolvers', 'matplotlib'}\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
+        "import sys, hoapcom.learn\n"
+        "heavy = {'scipy', 'pybullet', 'pinocchio', 'qpsolvers', 'matplotlib', 'cma'}\n"
+        "mine = {'hoapcom.sim', 'hoapcom.control', 'hoapcom.kinematics', 'hoapcom.robot'}\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy\n"
+        "             or any(m == p or m.startswith(p + '.') for p in mine)))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", code],
@@ -45,8 +52,8 @@ def test_importing_learn_loads_no_heavy_dependency() -> None:
 
 
 def test_public_names_are_exported() -> None:
-    for name in learn.__all__:
-        assert hasattr(learn, name), name
+    for name in hoapcom.learn.__all__:
+        assert hasattr(hoapcom.learn, name), name
     assert {"ActorCritic", "LearnerConfig", "save_checkpoint", "DivergenceError"} <= set(
-        learn.__all__
+        hoapcom.learn.__all__
     )

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from learn import GaussianBasis, GaussianPolicy, LearnConfigError, StateError
+from hoapcom.learn import GaussianBasis, GaussianPolicy, LearnConfigError, StateError
 
 
 @pytest.fixture

@@ -12,9 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 import pytest
-
-from sim.config import SimConfig
-from sim.episode import PunchEnv, run_episode
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.episode import PunchEnv, run_episode
 
 
 def _lean_then_drift_back(com_x: float, t: float) -> float:

@@ -7,11 +7,10 @@ import resource
 
 import numpy as np
 import pytest
-
-from sim.config import SimConfig
-from sim.episode import PunchEnv, run_episode
-from sim.errors import PolicyError, SimConfigError
-from sim.policies import ConstantPolicy, HoldPolicy, parse_policy
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.episode import PunchEnv, run_episode
+from hoapcom.sim.errors import PolicyError, SimConfigError
+from hoapcom.sim.policies import ConstantPolicy, HoldPolicy, parse_policy
 
 # Calibrated baseline (docs/sim.md): the hold policy's ball momentum with the frozen constants.
 BASELINE_MOMENTUM = 0.0348  # kg m/s at the 5 ms control tick; paper 0.037

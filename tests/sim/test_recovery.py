@@ -11,13 +11,13 @@ import math
 
 import numpy as np
 import pytest
+from hoapcom.sim.config import SimConfig
+from hoapcom.sim.episode import PunchEnv, run_episode
+from hoapcom.sim.errors import SimConfigError
+from hoapcom.sim.policies import ConstantPolicy, HoldPolicy
 
 from hoapcom.control.pendulum import capture_point
 from hoapcom.errors import NoSolutionFound
-from sim.config import SimConfig
-from sim.episode import PunchEnv, run_episode
-from sim.errors import SimConfigError
-from sim.policies import ConstantPolicy, HoldPolicy
 
 RECOVERY = 1.0  # s
 # The CoM driven forward at V m/s over the last 0.4 s: 0.1 passes the toe at the end, 0.03 not.

@@ -1,14 +1,15 @@
-"""sim.world: the simulated gravity is the controller's (one constant, hoapcom.robot.GRAVITY)."""
+"""hoapcom.sim.world: the simulated gravity is the controller's (one constant,
+hoapcom.robot.GRAVITY)."""
 
 from __future__ import annotations
 
 import math
 
 import pybullet as pb
+from hoapcom.sim.world import World
 
 from hoapcom.control.balance import G
 from hoapcom.control.pendulum import capture_point
-from sim.world import World
 
 
 def test_the_world_falls_with_the_controllers_gravity() -> None:
