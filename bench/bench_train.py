@@ -22,9 +22,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, table, write_json  # noqa: E402
 
-from hoapcom.config import load_run_config  # noqa: E402
-from hoapcom.figures import read_metrics  # noqa: E402
-from hoapcom.train import run_training  # noqa: E402
+from hoapcom.app.config import load_run_config  # noqa: E402
+from hoapcom.app.figures import read_metrics  # noqa: E402
+from hoapcom.app.train import run_training  # noqa: E402
 
 
 def _case(workers: int, episodes: int) -> dict:

@@ -313,8 +313,18 @@ class PunchEnv:
         self.world.close()
 
 
-def run_episode(env: PunchEnv, policy: Policy) -> tuple[list[Transition], Outcome]:
-    """Play one episode with ``policy`` (called every 50 ms with CoM x [m] and t [s])."""
+def run_episode(
+    env: PunchEnv,
+    policy: Policy,
+    observe: Callable[[float, np.ndarray, bool], object] | None = None,
+) -> tuple[list[Transition], Outcome]:
+    """Play one episode with ``policy`` (called every 50 ms with CoM x [m] and t [s]).
+
+    The one episode loop of the project: training (both kinds of learner), evaluation, the
+    tools and the benchmarks play their episodes through it. ``observe(reward, next_state,
+    done)``, if given, is called after every step (a learner that updates online, such as the
+    actor-critic, learns there; ``next_state`` as ``PunchEnv.step`` returns it).
+    """
     state = env.reset()
     transitions: list[Transition] = []
     done = False
@@ -322,6 +332,8 @@ def run_episode(env: PunchEnv, policy: Policy) -> tuple[list[Transition], Outcom
         a = policy(float(state[0]), float(state[1]))
         t = float(state[1])
         nxt, r, done, _ = env.step(a)
+        if observe is not None:
+            observe(r, nxt, done)
         transitions.append(Transition(t, float(state[0]), a, r, done))
         state = nxt
     return transitions, env.outcome

@@ -14,11 +14,11 @@ from typing import Any
 import pytest
 from hoapcom.learn import CheckpointError, load_checkpoint, save_checkpoint
 
-from hoapcom import train
-from hoapcom.best_policy import BEST_SELECTION, best_summary, select_best, write_best_eval
-from hoapcom.evaluate import main as evaluate_main
-from hoapcom.evaluate import read_seed_checkpoint
-from hoapcom.run_folder import EVAL_COLUMNS
+from hoapcom.app import train
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.run_folder import EVAL_COLUMNS
+from hoapcom.app.selections import BEST_SELECTION, best_summary, select_best, write_best_eval
 
 from .test_train import ToyEnv, _assert_same_learner, _rows, _short_config, _stop_after_third
 

@@ -9,7 +9,7 @@ import pytest
 from hoapcom.learn import LearnerConfig
 from hoapcom.sim.config import SimConfig
 
-from hoapcom.config import (
+from hoapcom.app.config import (
     RunConfig,
     RunConfigError,
     load_run_config,
@@ -170,7 +170,7 @@ def test_parse_seeds() -> None:
 
 
 def test_a_run_from_zero_names_no_source_run_in_its_config() -> None:
-    from hoapcom.config import RunConfig, load_run_config
+    from hoapcom.app.config import RunConfig, load_run_config
 
     d = RunConfig().to_dict()
     assert "init_from" not in d["run"] and "init_policy" not in d["run"]

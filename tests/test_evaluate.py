@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hoapcom.evaluate import SUMMARY_KEYS, format_outcome, main
+from hoapcom.app.evaluate import format_outcome, main
+from hoapcom.app.run_folder import SUMMARY_KEYS
 
 SHORT = ["sim.punch_start=1.0", "sim.episode_length=1.6", "sim.reward_time_offset=0.5"]
 

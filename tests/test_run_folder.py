@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hoapcom.run_folder import EVAL_COLUMNS, table_rows
+from hoapcom.app.run_folder import EVAL_COLUMNS, table_rows
 
 # evals.csv as written up to session 6: what older checkpoints hold
 FIRST_EVAL_COLUMNS = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")

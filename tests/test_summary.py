@@ -8,8 +8,8 @@ import json
 
 import pytest
 
-from hoapcom.config import RunConfig
-from hoapcom.summary import build_summary
+from hoapcom.app.config import RunConfig
+from hoapcom.app.summary import build_summary
 
 from .conftest import REPO
 
@@ -69,7 +69,7 @@ def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:
 
 
 def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
-    from hoapcom.summary import print_summary
+    from hoapcom.app.summary import print_summary
 
     print_summary(rebuilt, RUN)
     text = capsys.readouterr().out

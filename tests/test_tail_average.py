@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from hoapcom.learn import load_checkpoint
 
-from hoapcom import train
-from hoapcom.config import RunConfig, RunConfigError
-from hoapcom.evaluate import main as evaluate_main
-from hoapcom.evaluate import read_seed_checkpoint
-from hoapcom.run_folder import EVAL_COLUMNS
-from hoapcom.tail_average import (
+from hoapcom.app import train
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import RunConfig, RunConfigError
+from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.run_folder import EVAL_COLUMNS
+from hoapcom.app.selections import (
     AVERAGE_RULE,
     averaged_state,
     averaged_summary,
@@ -188,15 +188,15 @@ def test_a_finished_run_gets_its_average_on_resume(run_t: Path, tmp_path: Path) 
 # ------------------------------------------------------------------------------ a next phase
 def test_a_second_phase_starts_from_the_averaged_policy(run_t: Path, tmp_path: Path) -> None:
     """run.init_policy = "averaged.npz": the next phase's learner starts from the mean theta."""
-    from hoapcom.seed_worker import _new_learner
+    from hoapcom.app.actor_critic_seed import new_actor_critic
 
     src = json.dumps(str(run_t))
-    learner = _new_learner(
+    learner = new_actor_critic(
         _short_config(f"run.init_from={src}", 'run.init_policy="averaged.npz"'), 0
     )
     avg = read_seed_checkpoint(run_t / "seed_0" / "averaged.npz").learner_state
     assert learner.episode == 0 and learner.theta.tobytes() == avg["theta"].tobytes()
-    final = _new_learner(_short_config(f"run.init_from={src}"), 0)  # the default: final
+    final = new_actor_critic(_short_config(f"run.init_from={src}"), 0)  # the default: final
     assert not np.array_equal(final.theta, learner.theta)
     with pytest.raises(RunConfigError, match=r"init_policy = 'last.npz'.*averaged\.npz"):
         _short_config('run.init_policy="last.npz"')

@@ -12,7 +12,8 @@ import pytest
 from hoapcom.sim.episode import run_episode
 from hoapcom.sim.policies import parse_policy
 
-from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import read_seed_checkpoint
 
 from .conftest import REPO
 

@@ -25,10 +25,10 @@ import pytest
 from hoapcom.learn import load_checkpoint, save_checkpoint
 from hoapcom.sim.episode import Outcome
 
-from hoapcom import train
-from hoapcom.config import RunConfig, load_run_config
-from hoapcom.evaluate import main as evaluate_main
-from hoapcom.evaluate import read_seed_checkpoint
+from hoapcom.app import train
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import RunConfig, load_run_config
+from hoapcom.app.evaluate import main as evaluate_main
 
 from .test_run_folder import FIRST_EVAL_COLUMNS
 
@@ -253,11 +253,11 @@ def test_evaluate_a_checkpoint_reproduces_the_final_evaluation(run_a: Path, tmp_
 
 def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_path: Path) -> None:
     """A second phase (other sigma, actor frozen: eta 0) starts from A's weights: A's policy."""
-    from hoapcom.seed_worker import _new_learner
+    from hoapcom.app.actor_critic_seed import new_actor_critic
 
     phase2 = ("--set", "learner.sigma=0.01", "--set", "learner.eta=0")
     cfg = _short_config(f"run.init_from={json.dumps(str(run_a))}", "learner.sigma=0.01")
-    learner = _new_learner(cfg, 0)
+    learner = new_actor_critic(cfg, 0)
     a = _learner_state(run_a)
     assert learner.episode == 0 and learner.config.sigma == 0.01
     assert learner.theta.tobytes() == a["theta"].tobytes()
@@ -365,7 +365,7 @@ def test_resume_to_fewer_episodes_than_trained_is_refused(
 
 
 def test_figures_rebuild_from_the_run_folder(run_a: Path, tmp_path: Path) -> None:
-    from hoapcom import figures
+    from hoapcom.app import figures
 
     run = tmp_path / "R"
     shutil.copytree(run_a, run)
@@ -380,7 +380,7 @@ def test_learning_curve_marks_only_the_seeds_it_draws(
     run_a: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A seed folder from an earlier sitting (not in metrics.csv) gets no end-of-curve marker."""
-    from hoapcom import figures
+    from hoapcom.app import figures
 
     run = tmp_path / "R"
     shutil.copytree(run_a, run)
@@ -400,7 +400,7 @@ def test_learning_curve_marks_only_the_seeds_it_draws(
 
 
 def test_moving_average_and_episodes_to_converge() -> None:
-    from hoapcom.figures import episodes_to_converge, moving_average
+    from hoapcom.app.figures import episodes_to_converge, moving_average
 
     np.testing.assert_allclose(moving_average([1, 2, 3, 4, 5], 2), [1, 1.5, 2.5, 3.5, 4.5])
     np.testing.assert_allclose(moving_average([1, np.nan, 3], 3), [1, 1, 2])

@@ -17,10 +17,10 @@ import pytest
 from hoapcom.learn import CheckpointError, load_checkpoint
 from hoapcom.sim.episode import PunchEnv
 
-from hoapcom import train
-from hoapcom.config import RunConfig, RunConfigError, load_run_config
-from hoapcom.evaluate import main as evaluate_main
-from hoapcom.evaluate import read_seed_checkpoint
+from hoapcom.app import train
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import RunConfig, RunConfigError, load_run_config
+from hoapcom.app.evaluate import main as evaluate_main
 
 from .test_train import SHORT, _rows, _spawn_train
 
@@ -260,7 +260,7 @@ def test_best_npz_replays_the_best_standing_play_bit_for_bit(run_1w: Path, tmp_p
 
 
 def test_presets() -> None:
-    from hoapcom.config import RunConfig
+    from hoapcom.app.config import RunConfig
 
     assert train.DEFAULT_PRESET == "cmaes"
     assert train.preset_config("paper") == RunConfig()  # the paper's protocol: the defaults

@@ -46,9 +46,10 @@ from hoapcom.sim.episode import run_episode
 from hoapcom.sim.errors import PolicyError
 from hoapcom.sim.policies import parse_policy
 
-from hoapcom.config import USER_ERRORS, add_config_arguments, load_run_config, parse_seeds
-from hoapcom.evaluate import LearnedPolicy, build_env, make_scaler, read_seed_checkpoint
-from hoapcom.run_folder import checkpoint_path
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import USER_ERRORS, add_config_arguments, load_run_config, parse_seeds
+from hoapcom.app.run_folder import checkpoint_path
 
 ap = argparse.ArgumentParser(prog="python tools/fit_profile.py")
 ap.add_argument("out", type=Path, help="folder for seed_N/checkpoint.npz and rounds.jsonl")

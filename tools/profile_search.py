@@ -24,7 +24,7 @@ import numpy as np
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.policies import Policy, parse_policy
 
-from hoapcom.config import add_config_arguments, load_run_config
+from hoapcom.app.config import add_config_arguments, load_run_config
 
 
 class NoisyPolicy:

@@ -28,16 +28,12 @@ from pathlib import Path
 from hoapcom.learn import CheckpointError
 from hoapcom.sim.episode import run_episode
 
-from hoapcom.config import USER_ERRORS, add_config_arguments
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import USER_ERRORS, add_config_arguments
+from hoapcom.app.evaluate import checkpoint_run_config
+from hoapcom.app.run_folder import finite_json
 from hoapcom.control.pendulum import capture_point
-from hoapcom.evaluate import (
-    LearnedPolicy,
-    build_env,
-    checkpoint_run_config,
-    finite_json,
-    make_scaler,
-    read_seed_checkpoint,
-)
 
 ap = argparse.ArgumentParser(prog="python tools/stand_check.py")
 ap.add_argument("out", type=Path, help="JSON-lines file, one line per seed (appended)")

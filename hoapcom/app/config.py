@@ -534,3 +534,25 @@ def add_config_arguments(
 def config_error_types() -> tuple[type[Exception], ...]:
     """The exception types that mean "bad configuration" (user error)."""
     return USER_ERRORS
+
+
+# ---------------------------------------------------------------------------------- presets
+#: the presets a new run can start from (hoapcom/app/presets/NAME.toml), with their --help line
+PRESETS = {
+    "cmaes": "separable CMA-ES from zero, 1000 episodes x 5 seeds, the stand after the episode "
+    "and a heel lift counted as falls",
+    "pgpe": "PGPE with the same rule, basis and budget",
+    "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
+    "seeds, the paper's episode rule)",
+}
+DEFAULT_PRESET = "cmaes"
+
+
+def preset_config(name: str) -> RunConfig:
+    """The run configuration of preset ``name`` (hoapcom/app/presets/NAME.toml)."""
+    from importlib.resources import as_file, files
+
+    if name not in PRESETS:
+        raise RunConfigError(f"--preset {name!r}: unknown; the presets are {sorted(PRESETS)}")
+    with as_file(files("hoapcom.app") / "presets" / f"{name}.toml") as path:
+        return load_run_config(path)

@@ -10,20 +10,21 @@ from typing import Any
 
 import numpy as np
 
-from hoapcom.best_policy import best_summary
-from hoapcom.config import RunConfig
-from hoapcom.evaluate import OUTCOME_KEYS, finite_json, read_seed_checkpoint
-from hoapcom.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
-from hoapcom.run_folder import (
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import RunConfig
+from hoapcom.app.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
+from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
+    OUTCOME_KEYS,
     checkpoint_path,
+    finite_json,
     machine_info,
     read_sittings,
     seed_dir,
     table_rows,
 )
-from hoapcom.tail_average import averaged_summary, tail_applies
+from hoapcom.app.selections import selection_summaries
 
 PAPER = {
     "baseline_momentum": 0.037,
@@ -135,12 +136,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "momentum reached this multiple of the hold baseline's without a fall or jump; "
             "null if none did",
             "evaluation_episodes": sum(len(v) for v in evals.values()),
-            "best_evaluated_policy": best_summary(out, config.seeds, b)
-            if config.eval_every or config.learner.episodic
-            else None,
-            "tail_averaged_policy": averaged_summary(out, config.seeds, b)
-            if tail_applies(config)
-            else None,
+            **selection_summaries(out, config, b),
             "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
             "episodes": config.episodes,
             "seeds": list(config.seeds),

@@ -1,4 +1,8 @@
-"""Play batches of deterministic policies: the rollout executors of the episodic learners.
+"""Playing episodes: :func:`play` (one policy, one episode) and the rollout executors.
+
+:func:`play` is the application's one way to play an episode: it runs the simulator's episode
+loop (:func:`hoapcom.sim.episode.run_episode`) and returns the outcome and the trajectory as
+JSON values.
 
 An executor takes a batch of weight vectors ``theta`` and returns one :class:`Play` per vector,
 in order. Each is played as one deterministic episode of the run's punch task, so the result
@@ -25,11 +29,35 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from hoapcom.config import RunConfig
-from hoapcom.evaluate import LearnedPolicy, build_env, finite_json, make_scaler, rollout
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.config import RunConfig
+from hoapcom.app.run_folder import finite_json, plain_values
 from hoapcom.learn import DeterministicPolicy
 
 EnvFactory = Callable[[RunConfig], Any]
+
+
+def play(
+    env: Any,
+    policy: Any,
+    observe: Callable[[float, Any, bool], object] | None = None,
+) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+    """Play one episode of env with policy; returns (outcome dict, trajectory).
+
+    The trajectory holds, per 50 ms step, the time ``t`` [s] at its start, the state's CoM x
+    ``com_x_m`` [m] and the ``action`` [m/s] (None: hold) and ``reward``. ``observe`` is
+    passed on to :func:`hoapcom.sim.episode.run_episode` (an online learner's update).
+    """
+    from hoapcom.sim.episode import run_episode
+
+    transitions, outcome = run_episode(env, policy, observe)
+    trajectory: dict[str, list[Any]] = {
+        "t": [float(tr.t) for tr in transitions],
+        "com_x_m": [float(tr.com_x) for tr in transitions],
+        "action": [None if tr.action is None else float(tr.action) for tr in transitions],
+        "reward": [float(tr.reward) for tr in transitions],
+    }
+    return plain_values(outcome.to_dict()), trajectory
 
 
 @dataclass
@@ -72,7 +100,7 @@ class _Player:
     def play(self, theta: np.ndarray) -> Play:
         t0 = time.perf_counter()
         policy = LearnedPolicy(DeterministicPolicy(self.config.learner, theta), self.scaler)
-        outcome, trajectory = rollout(self.env, policy)
+        outcome, trajectory = play(self.env, policy)
         return Play(finite_json(outcome), trajectory, time.perf_counter() - t0)
 
     def close(self) -> None:

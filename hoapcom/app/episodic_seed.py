@@ -14,7 +14,7 @@ as an actor-critic seed:
 - ``seed_N/final_eval.json``: the final mean played under the run's rules, and, if those
   differ from the paper's, under the paper's own rule too (``paper_rule``);
 - ``seed_N/best.npz`` and ``best_eval.json``: the best standing play of the whole training,
-  candidate or mean (:data:`hoapcom.best_policy.BEST_PLAY_SELECTION`), as a seed checkpoint
+  candidate or mean (:data:`hoapcom.app.selections.BEST_PLAY_SELECTION`), as a seed checkpoint
   whose policy weights are that play's; ``python -m hoapcom.evaluate --policy`` replays it.
 """
 
@@ -30,35 +30,34 @@ from typing import Any
 
 import numpy as np
 
-from hoapcom.best_policy import BEST_PLAY_SELECTION, best_path, write_best_eval
-from hoapcom.config import RunConfig
-from hoapcom.evaluate import (
-    finite_json,
-    read_play_record,
+from hoapcom.app.checkpoints import (
+    check_checkpoint,
+    check_missing_checkpoint,
+    read_init_source,
     read_seed_checkpoint,
-    write_json_atomic,
+    seed_payload,
+    write_seed_checkpoint,
 )
-from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner, save_checkpoint
-from hoapcom.rollouts import InProcessExecutor, Play, RolloutExecutor
-from hoapcom.run_folder import (
+from hoapcom.app.config import RunConfig
+from hoapcom.app.rollouts import InProcessExecutor, Play, RolloutExecutor
+from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
     checkpoint_path,
     csv_text,
+    eval_row,
+    finite_json,
     flock,
     fmt_cell,
+    metrics_row,
+    read_play_record,
     seed_dir,
     table_rows,
+    write_json_atomic,
     write_text_atomic,
 )
-from hoapcom.seed_worker import (
-    _metrics_row,
-    _outcome_row,
-    _seed_payload,
-    check_checkpoint,
-    check_missing_checkpoint,
-    read_init_source,
-)
+from hoapcom.app.selections import SeedRecord, selections_done, write_selections
+from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner
 
 #: the paper's own rule for an episode: no stand after it, no heel-lift fall
 PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
@@ -145,14 +144,7 @@ def _load(
 
 
 def _eval_row(seed: int, episode: int, play: Play) -> list[Any]:
-    return _outcome_row(
-        EVAL_COLUMNS,
-        play.outcome,
-        seed=seed,
-        episode=episode,
-        wall_seconds=play.wall_seconds,
-        **{"return": play.episode_return},
-    )
+    return eval_row(seed, episode, play.episode_return, play.outcome, play.wall_seconds)
 
 
 def _append(path: Path, rows: list[list[Any]]) -> None:
@@ -164,8 +156,15 @@ def _append(path: Path, rows: list[list[Any]]) -> None:
 
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
-    d = read_play_record(seed_dir(out, seed) / "final_eval.json", episode, config)
+    d = read_play_record(seed_dir(out, seed) / "final_eval.json", episode, config.sim.to_dict())
     return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
+
+
+def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
+    """Whether the final evaluation and every selection are written for this episode count."""
+    return final_eval_done(out, config, seed, episode) and selections_done(
+        out, config, seed, episode
+    )
 
 
 def _final_eval(
@@ -237,7 +236,7 @@ def train_episodic_seed(
             mean, cand = plays[0], plays[1:]
             learner.tell([p.episode_return for p in cand])
             new_rows = [
-                _metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
+                metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
                 for i, p in enumerate(cand)
             ]
             new_eval = _eval_row(seed, e0, mean)
@@ -247,9 +246,17 @@ def train_episodic_seed(
             rows += new_rows
             evals.append(new_eval)
             wall += dt
-            payload = _seed_payload(config, seed, learner.state_dict(), rows, evals, [], wall)
-            payload["best_play"] = None if best is None else best.to_payload()
-            save_checkpoint(checkpoint_path(out, seed), payload)
+            payload = seed_payload(
+                config,
+                seed,
+                learner.state_dict(),
+                rows,
+                evals,
+                [],
+                wall,
+                best_play=None if best is None else best.to_payload(),
+            )
+            write_seed_checkpoint(checkpoint_path(out, seed), payload)
             _append(log_path, new_rows)
             _append(eval_path, [new_eval])
             falls = sum(bool(p.outcome.get("fell") or p.outcome.get("jumped")) for p in cand)
@@ -269,28 +276,20 @@ def train_episodic_seed(
         if evaluate and not final_eval_done(out, config, seed, learner.episodes):
             _final_eval(out, config, seed, learner, executor, env_factory)
         if evaluate:
-            _write_best(out, config, seed, learner, rows, evals, wall, best)
 
+            def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+                p = executor.play([np.asarray(policy.theta)])[0]
+                return p.outcome, p.trajectory
 
-def _write_best(
-    out: Path,
-    config: RunConfig,
-    seed: int,
-    learner: EpisodicLearner,
-    rows: list[list[Any]],
-    evals: list[list[Any]],
-    wall: float,
-    best: BestPlay | None,
-) -> None:
-    """seed_N/best.npz (the seed checkpoint with the best play's weights) and best_eval.json."""
-    path = best_path(out, seed)
-    n_plays = len(rows) + len(evals)
-    if best is None:
-        path.unlink(missing_ok=True)
-        write_best_eval(out, seed, None, n_plays, BEST_PLAY_SELECTION)
-        return
-    state = {**learner.state_dict(), "theta": best.theta}
-    payload = _seed_payload(config, seed, state, rows, evals, [], wall)
-    payload["best_play"] = best.to_payload()
-    save_checkpoint(path, payload)
-    write_best_eval(out, seed, best.row, n_plays, BEST_PLAY_SELECTION, play=best.what)
+            rec = SeedRecord(
+                out,
+                config,
+                seed,
+                learner.state_dict(),
+                rows,
+                evals,
+                wall,
+                play_deterministic,
+                best_play=None if best is None else best.to_payload(),
+            )
+            write_selections(rec)

@@ -1,11 +1,14 @@
-"""The run folder of ``hoapcom.train``: paths, CSV and atomic text files, locks, merged metrics.
+"""The run folder of ``hoapcom.train``: paths, CSV tables, the atomic writer, locks, sittings.
 
-Layout (see :mod:`hoapcom.train`)::
+Layout (see :mod:`hoapcom.app.train`)::
 
     OUT/config.json  OUT/metrics.csv  OUT/summary.json  OUT/baseline.json  OUT/sittings.jsonl
     OUT/seed_N/metrics.csv  OUT/seed_N/checkpoint.npz  OUT/seed_N/final_eval.json
 
-Also the exit codes and the run-level errors every part of the training job shares.
+Also the exit codes and the run-level errors every part of the training job shares. Every file
+is written through :func:`write_text_atomic` (a temporary file in the same folder, fsync,
+rename): a kill leaves the old file or the new one, never a part of one. The seed checkpoints
+are read and written in :mod:`hoapcom.app.checkpoints`.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import json
 import math
 import os
 import platform
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -79,6 +83,56 @@ EVAL_COLUMNS = (
 )
 
 
+#: what an episode's outcome says about the punch and the balance (summary.json, evaluate)
+OUTCOME_KEYS = (
+    "momentum",
+    "fell",
+    "jumped",
+    "zmp_margin_min",
+    "foot_tilt_max_deg",
+    "foot_slip_max_m",
+)
+#: keys of the summary.json that every evaluation writes
+SUMMARY_KEYS = (*OUTCOME_KEYS, "sim_seconds", "wall_seconds")
+
+_FLAGS = ("fell", "jumped", "hit")
+
+
+def outcome_row(columns: tuple[str, ...], outcome: dict[str, Any], **fields: Any) -> list[Any]:
+    """One CSV row: the outcome's values (flags as 0/1) under their column names, then fields."""
+    cells = {**outcome, **{k: int(bool(outcome.get(k))) for k in _FLAGS}, **fields}
+    return [cells.get(c) for c in columns]
+
+
+def metrics_row(
+    seed: int, episode: int, ret: float, n_steps: int, outcome: dict[str, Any], wall: float
+) -> list[Any]:
+    """A metrics.csv row: one training episode."""
+    return outcome_row(
+        METRICS_COLUMNS,
+        outcome,
+        seed=seed,
+        episode=episode,
+        n_steps=int(n_steps),
+        wall_seconds=float(wall),
+        **{"return": float(ret)},
+    )
+
+
+def eval_row(
+    seed: int, episode: int, ret: float, outcome: dict[str, Any], wall: float
+) -> list[Any]:
+    """An evals.csv row: one deterministic play after ``episode`` training episodes."""
+    return outcome_row(
+        EVAL_COLUMNS,
+        outcome,  # non-finite values already None (Outcome.to_dict / finite_json)
+        seed=seed,
+        episode=episode,
+        wall_seconds=float(wall),
+        **{"return": float(ret)},
+    )
+
+
 def seed_dir(out: Path, seed: int) -> Path:
     return out / f"seed_{seed}"
 
@@ -127,12 +181,58 @@ def csv_text(columns: tuple[str, ...], rows: list[list[Any]]) -> str:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Write ``text`` to ``path`` atomically: a temporary file beside it, fsync, os.replace.
+
+    The one writer of every text file of a run folder; nothing partial is left behind on an
+    error (the temporary file is removed and the old file, if any, stays).
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; these are ordinary output files
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write ``obj`` as indented, strict JSON (no NaN: use :func:`finite_json`) atomically."""
+    write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def finite_json(obj: Any) -> Any:
+    """Replace non-finite floats by None (strict JSON)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
+def plain_values(d: dict[str, Any]) -> dict[str, Any]:
+    """The dict with numpy scalars turned into Python ones (for JSON and checkpoints)."""
+    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
+
+
+def read_play_record(path: Path, episode: int, sim: dict[str, Any]) -> dict[str, Any] | None:
+    """A play's JSON written by a run (final_eval.json, averaged_eval.json), or None if it is
+    missing, unreadable, or for another episode count or other sim settings (``sim``: the
+    run's ``config.sim.to_dict()``)."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(d, dict) or d.get("episode") != episode:
+        return None
+    return d if d.get("sim") == json.loads(json.dumps(sim)) else None
 
 
 @contextlib.contextmanager

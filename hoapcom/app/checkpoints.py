@@ -1,0 +1,211 @@
+"""Seed checkpoints of a training run: ``seed_N/checkpoint.npz`` (and best.npz, averaged.npz),
+read and written here and nowhere else.
+
+A seed checkpoint is a :func:`hoapcom.learn.save_checkpoint` payload (pickle-free ``.npz``)::
+
+    kind, version        "hoapcom.train.seed", 1
+    seed, episode        the seed, the training episodes behind the learner
+    learner              the learner's state_dict() (actor-critic, PGPE or CMA-ES)
+    run                  the RunConfig it was trained with (RunConfig.to_dict())
+    metrics, evals       the seed's metrics.csv and evals.csv tables ({"columns", "rows"})
+    eval_learners        the actor-critic's learner state of each evaluation (or None)
+    best_play            an episodic learner's best standing play so far (or None)
+    train_wall_seconds   wall time of the training so far
+    written              when
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.app.config import USER_ERRORS, RunConfig
+from hoapcom.app.run_folder import EVAL_COLUMNS, METRICS_COLUMNS, checkpoint_path, seed_dir
+from hoapcom.learn import (
+    ActorCritic,
+    CheckpointError,
+    DeterministicPolicy,
+    EpisodicLearner,
+    LearnError,
+    episodic_learner_from_state,
+    load_checkpoint,
+    save_checkpoint,
+)
+
+CHECKPOINT_KIND = "hoapcom.train.seed"
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class SeedCheckpoint:
+    """A training checkpoint of one seed, read and checked."""
+
+    path: Path
+    seed: int
+    episode: int  # episodes completed
+    config: RunConfig  # the run configuration it was trained with
+    learner_state: dict[str, Any]
+    payload: dict[str, Any]
+
+    def learner(self) -> ActorCritic | EpisodicLearner:
+        """The learner with its saved parameters and generator (of its ``learner.kind``)."""
+        if self.config.learner.episodic:
+            return episodic_learner_from_state(self.config.learner, self.learner_state)
+        return ActorCritic.from_state_dict(self.learner_state)
+
+    def policy(self) -> ActorCritic | DeterministicPolicy:
+        """What the checkpoint plays deterministically: anything with ``mean_action(state)``.
+
+        The actor-critic itself (its ``mean_action``), or an episodic learner's mean (or the
+        selected play's weights in best.npz) as a :class:`hoapcom.learn.DeterministicPolicy`.
+        """
+        if not self.config.learner.episodic:
+            return ActorCritic.from_state_dict(self.learner_state)
+        theta = np.asarray(self.learner_state.get("theta"))
+        try:
+            return DeterministicPolicy(self.config.learner, theta, episode=self.episode)
+        except LearnError as exc:
+            raise CheckpointError(f"{self.path}: its policy weights are unusable ({exc})") from None
+
+
+def read_seed_checkpoint(path: str | os.PathLike[str]) -> SeedCheckpoint:
+    """Load and check a checkpoint written by ``hoapcom.train``; CheckpointError if unusable."""
+    path = Path(path)
+    payload = load_checkpoint(path)
+    if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
+        raise CheckpointError(
+            f"{path} is a learn checkpoint but not a hoapcom.train seed checkpoint (kind "
+            f"{payload.get('kind') if isinstance(payload, dict) else None!r}): give the "
+            "seed_N/checkpoint.npz of a training run"
+        )
+    if payload.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path} has training-checkpoint version {payload.get('version')!r}; this code reads "
+            f"{CHECKPOINT_VERSION}: use the matching hoapcom version"
+        )
+    try:
+        config = RunConfig.from_dict(payload["run"], where=f"{path} (run config)")
+        seed = int(payload["seed"])
+        episode = int(payload["episode"])
+        learner_state = payload["learner"]
+    except (KeyError, TypeError, ValueError, *USER_ERRORS) as exc:  # type: ignore[misc]
+        raise CheckpointError(
+            f"checkpoint {path} is incomplete or corrupt ({exc}): delete it and resume from "
+            "scratch for that seed, or restore it from a backup"
+        ) from None
+    if not isinstance(learner_state, dict) or learner_state.get("episode") != episode:
+        raise CheckpointError(
+            f"checkpoint {path} is inconsistent (learner state does not match episode "
+            f"{episode}): delete it and retrain that seed, or restore it from a backup"
+        )
+    return SeedCheckpoint(path, seed, episode, config, learner_state, payload)
+
+
+def seed_payload(
+    config: RunConfig,
+    seed: int,
+    learner_state: dict[str, Any],
+    rows: list[list[Any]],
+    evals: list[list[Any]],
+    eval_learners: list[dict[str, Any] | None],
+    wall: float,
+    best_play: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A seed checkpoint's payload (the module docstring lists the keys)."""
+    payload = {
+        "kind": CHECKPOINT_KIND,
+        "version": CHECKPOINT_VERSION,
+        "seed": seed,
+        "episode": learner_state["episode"],
+        "learner": learner_state,
+        "run": config.to_dict(),
+        "metrics": {"columns": list(METRICS_COLUMNS), "rows": rows},
+        "evals": {"columns": list(EVAL_COLUMNS), "rows": evals},
+        "eval_learners": eval_learners,
+        "train_wall_seconds": wall,
+        "written": datetime.now().isoformat(timespec="seconds"),
+    }
+    if best_play is not None:
+        payload["best_play"] = best_play
+    return payload
+
+
+def write_seed_checkpoint(path: Path, payload: dict[str, Any]) -> None:
+    """Write a seed payload atomically (refused, nothing written, if a number is non-finite)."""
+    save_checkpoint(path, payload)
+
+
+def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
+    """The checkpoint must belong to this seed and this run's learning configuration."""
+    if ck.seed != seed:
+        raise CheckpointError(
+            f"{ck.path} belongs to seed {ck.seed}, not seed {seed}: restore the right file or "
+            f"delete {ck.path.parent} to retrain seed {seed}"
+        )
+    diffs = config.result_differences(ck.config)
+    if diffs:
+        raise CheckpointError(
+            f"{ck.path} was trained with a different configuration ({', '.join(diffs)}): "
+            "resume with the run's own config.json, or train into a new --out folder"
+        )
+    if ck.episode > config.episodes_to_train:
+        raise CheckpointError(
+            f"seed {seed} has already trained {ck.episode} episodes, more than run.episodes = "
+            f"{config.episodes}: resume with --episodes {ck.episode} or more"
+        )
+
+
+def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
+    """No checkpoint: fine unless the seed's log shows it should have written one."""
+    log = seed_dir(out, seed) / "metrics.csv"
+    if not log.is_file():
+        return
+    with log.open() as f:
+        n = max(0, sum(1 for _ in f) - 1)
+    # an episodic learner checkpoints every generation, the actor-critic every checkpoint_every
+    every = config.learner.population if config.learner.episodic else config.checkpoint_every
+    if n > every:
+        raise CheckpointError(
+            f"{checkpoint_path(out, seed)} is missing although {log} shows {n} episodes: "
+            f"restore the checkpoint, or delete {seed_dir(out, seed)} to retrain seed {seed} "
+            "from scratch"
+        )
+
+
+def read_init_source(config: RunConfig, seed: int) -> SeedCheckpoint:
+    """The checkpoint ``run.init_from`` and ``run.init_policy`` name for ``seed``, checked
+    (CheckpointError if unusable).
+
+    Its learner must have the same basis and the same CoM-x scaling: the weights mean
+    something else under other features.
+    """
+    folder = Path(config.init_from)
+    path = seed_dir(folder, seed) / config.init_policy
+    if not path.is_file():
+        if not folder.is_dir():
+            what = "no such folder"
+        elif config.init_policy != "checkpoint.npz" and checkpoint_path(folder, seed).is_file():
+            what = (
+                f"no {path.relative_to(folder)} there (that run has no {config.init_policy}: "
+                'it needs run.eval_every > 0; run.init_policy = "checkpoint.npz" starts from '
+                "its final policy)"
+            )
+        else:
+            what = f"no {path.relative_to(folder)} there"
+        raise CheckpointError(
+            f"run.init_from = {config.init_from!r}: {what}. Give the folder of a finished "
+            f'training run that has seed {seed}, or run.init_from = "" to start from zero'
+        )
+    src = read_seed_checkpoint(path)
+    diffs = config.feature_differences(src.config)
+    if diffs:
+        raise CheckpointError(
+            f"run.init_from: {path} was trained with other features ({', '.join(diffs)}); its "
+            "weights mean something else here. Use the source run's values for these fields"
+        )
+    return src

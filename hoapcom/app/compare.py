@@ -1,0 +1,256 @@
+"""Compare finished training runs: one table and one figure of learning curves.
+
+Usage::
+
+    python -m hoapcom.compare OUT_DIR RUN [RUN ...]
+
+For each run folder (written by ``python -m hoapcom.train``) the table gives the learner, the
+training episodes per seed, the final deterministic policies' ratio to the hold baseline
+(mean +- population std over seeds, and how many stood under the run's rule), the episodes to
+2.0x and 2.3x per seed (the first deterministic play at that ratio that stood:
+``summary.json``'s ``episodes_to_ratio``, recomputed from ``seed_N/evals.csv``), the share of
+training episodes that fell or jumped, the largest heel tilt of the final policies, the wall
+time, and, if the run folder has a ``robustness/`` folder of ``tools/stand_check.py`` lines, how
+many of those perturbed plays stood. Writes ``OUT_DIR/comparison.md`` (the table),
+``OUT_DIR/comparison.json`` (every number in it) and ``OUT_DIR/learning_curves.{png,pdf}``
+(one panel per run, episodes on x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoapcom.app.figures import moving_average, read_metrics
+from hoapcom.app.summary import RATIO_MILESTONES
+
+
+def _seeds(run: Path) -> list[int]:
+    cfg = json.loads((run / "config.json").read_text())
+    return [int(s) for s in cfg["run"]["seeds"]]
+
+
+def run_row(run: Path) -> dict[str, Any]:
+    """The comparison numbers of one finished run folder."""
+    cfg = json.loads((run / "config.json").read_text())
+    summary = json.loads((run / "summary.json").read_text())
+    seeds = _seeds(run)
+    base = float(summary["baseline_momentum"])
+    learner = cfg["learner"]
+    kind = learner.get("kind", "actor_critic")
+    finals = {s: json.loads((run / f"seed_{s}" / "final_eval.json").read_text()) for s in seeds}
+    evals = {s: _evals(run, s) for s in seeds}
+    to_ratio = {
+        f"{r:.1f}": {str(s): _first_at(evals[s], base, r) for s in seeds} for r in RATIO_MILESTONES
+    }
+    best_det = {
+        str(s): max((e["momentum"] / base for e in evals[s] if _stood(e)), default=None)
+        for s in seeds
+    }
+    moms = [float(finals[s]["outcome"]["momentum"]) for s in seeds]
+    stood = sum(_stood(finals[s]["outcome"]) for s in seeds)
+    tilts = [finals[s]["outcome"]["foot_tilt_max_deg"] for s in seeds]
+    rob = _robustness(run)
+    episodes = int(summary["training_episodes_total"]) // len(seeds)
+    return {
+        "run": str(run),
+        "learner": kind,
+        "basis": f"{learner['n_basis_x']} x {learner['n_basis_t']}",
+        "population": learner.get("population") if kind != "actor_critic" else None,
+        "rule": {
+            "recovery_time": cfg["sim"].get("recovery_time", 0.0),
+            "max_foot_tilt_deg": cfg["sim"].get("max_foot_tilt_deg", 0.0),
+        },
+        "seeds": seeds,
+        "episodes_per_seed": episodes,
+        "baseline_momentum": base,
+        "momentum_per_seed": dict(zip(map(str, seeds), moms, strict=True)),
+        "momentum_mean": statistics.fmean(moms),
+        "momentum_std": statistics.pstdev(moms) if len(moms) > 1 else 0.0,
+        "ratio_mean": statistics.fmean(moms) / base,
+        "ratio_std": (statistics.pstdev(moms) if len(moms) > 1 else 0.0) / base,
+        "finals_standing": stood,
+        "episodes_to_ratio": to_ratio,
+        "best_standing_deterministic_ratio": best_det,
+        "training_fall_or_jump_share": summary.get("fall_or_jump_share"),
+        "final_foot_tilt_max_deg": max(t for t in tilts if t is not None),
+        "wall_seconds": summary.get("wall_seconds"),
+        "robustness": rob,
+    }
+
+
+def _evals(run: Path, seed: int) -> list[dict[str, Any]]:
+    """The seed's deterministic plays by episode: evals.csv, then the final evaluation."""
+    path = run / f"seed_{seed}" / "evals.csv"
+    rows = read_metrics(path) if path.is_file() else []
+    final = json.loads((run / f"seed_{seed}" / "final_eval.json").read_text())
+    if not rows or rows[-1]["episode"] < final["episode"]:
+        rows.append({"episode": final["episode"], **final["outcome"]})
+    return sorted((r for r in rows if r.get("momentum") is not None), key=lambda r: r["episode"])
+
+
+def _stood(o: dict[str, Any]) -> bool:
+    return not (o.get("fell") or o.get("jumped"))
+
+
+def _first_at(evals: list[dict[str, Any]], base: float, ratio: float) -> int | None:
+    for e in evals:
+        if e["momentum"] >= ratio * base and _stood(e):
+            return int(e["episode"])
+    return None
+
+
+def _robustness(run: Path) -> dict[str, Any] | None:
+    """Counts over ``RUN/robustness/*.jsonl`` (tools/stand_check.py lines), per file."""
+    folder = run / "robustness"
+    files = sorted(folder.glob("*.jsonl")) if folder.is_dir() else []
+    if not files:
+        return None
+    per: dict[str, list[int]] = {}
+    for f in files:
+        lines = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
+        per[f.stem] = [sum(bool(x["stands"]) for x in lines), len(lines)]
+    return {
+        "per_perturbation": per,
+        "standing": sum(v[0] for v in per.values()),
+        "plays": sum(v[1] for v in per.values()),
+    }
+
+
+def _fmt_eps(d: dict[str, int | None]) -> str:
+    vals = list(d.values())
+    if all(v is None for v in vals):
+        return "never"
+    return ", ".join("-" if v is None else str(v) for v in vals)
+
+
+def _hours(s: float | None) -> str:
+    return "n/a" if s is None else f"{s / 3600:.1f} h"
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The comparison as a markdown table."""
+    head = (
+        "| learner | basis | episodes / seed | ratio (final policies) | standing | "
+        "episodes to 2.0x | episodes to 2.3x | training falls | largest heel tilt | wall time | "
+        "perturbed plays standing |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for r in rows:
+        rob = r["robustness"]
+        robust = "n/a" if rob is None else f"{rob['standing']}/{rob['plays']}"
+        share = r["training_fall_or_jump_share"]
+        lines.append(
+            f"| {r['learner']} | {r['basis']} | {r['episodes_per_seed']} | "
+            f"{r['ratio_mean']:.2f}x +- {r['ratio_std']:.2f} | "
+            f"{r['finals_standing']}/{len(r['seeds'])} | "
+            f"{_fmt_eps(r['episodes_to_ratio']['2.0'])} | "
+            f"{_fmt_eps(r['episodes_to_ratio']['2.3'])} | "
+            f"{'n/a' if share is None else f'{100 * share:.1f} %'} | "
+            f"{r['final_foot_tilt_max_deg']:.2f} deg | {_hours(r['wall_seconds'])} | "
+            f"{robust} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def plot_curves(runs: list[Path], rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
+    """One panel per run: the deterministic policy's momentum against training episodes.
+
+    Episodic learners: the mean policy, played every generation. The actor-critic: the
+    50-episode moving average of its training episodes (the paper's Fig. 4 curve), with its
+    deterministic evaluations as markers where the run kept some.
+    """
+    from hoapcom.app.figures import _pyplot
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, run, row in zip(axes, runs, rows, strict=True):
+        base = row["baseline_momentum"]
+        curves = []
+        for i, s in enumerate(row["seeds"]):
+            ev = _evals(run, s)
+            if row["learner"] == "actor_critic":
+                m = read_metrics(run / f"seed_{s}" / "metrics.csv")
+                mom = np.array([math.nan if r["momentum"] is None else r["momentum"] for r in m])
+                ma = moving_average(mom, 50)
+                ep = np.arange(1, len(ma) + 1)
+                ax.plot(ep, ma / base, lw=0.8, color=f"C{i}", alpha=0.7)
+                if ev:
+                    ax.plot(
+                        [e["episode"] for e in ev],
+                        [e["momentum"] / base for e in ev],
+                        "o",
+                        ms=3,
+                        color=f"C{i}",
+                    )
+                curves.append((ep, ma / base))
+            else:
+                ep = np.array([e["episode"] for e in ev])
+                y = np.array([e["momentum"] / base for e in ev])
+                ax.plot(ep, y, lw=0.8, color=f"C{i}", alpha=0.7, label=f"seed {s}")
+                curves.append((ep, y))
+        n = min(len(c[1]) for c in curves)
+        ax.plot(
+            curves[0][0][:n],
+            np.nanmean([c[1][:n] for c in curves], axis=0),
+            "k",
+            lw=1.6,
+            label="mean over seeds",
+        )
+        ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
+        ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
+        what = (
+            "training episodes, 50-episode average"
+            if row["learner"] == "actor_critic"
+            else "mean policy, every generation"
+        )
+        ax.set_title(f"{row['learner']}, {row['basis']} basis\n({what})", fontsize=9)
+        ax.set_xlabel("training episodes per seed")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("ball momentum / hold baseline")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    path_stem.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    for ext, kw in (("png", {"dpi": 300}), ("pdf", {})):
+        p = path_stem.with_suffix(f".{ext}")
+        fig.savefig(p, **kw)
+        written.append(p)
+    plt.close(fig)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: 0 ok, 2 bad input."""
+    p = argparse.ArgumentParser(
+        prog="python -m hoapcom.compare", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("out", type=Path, help="folder for comparison.md/.json, learning_curves.*")
+    p.add_argument("runs", type=Path, nargs="+", help="finished hoapcom.train run folders")
+    args = p.parse_args(argv)
+    for run in args.runs:
+        if not (run / "summary.json").is_file():
+            print(
+                f"hoapcom.compare: error: {run} has no summary.json: give finished run folders",
+                file=sys.stderr,
+            )
+            return 2
+    rows = [run_row(r) for r in args.runs]
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (args.out / "comparison.md").write_text(table(rows))
+    plot_curves(args.runs, rows, args.out / "learning_curves")
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,428 @@
+"""Learning curves and figures of a training run (matplotlib, Agg backend, PNG).
+
+- :func:`plot_learning_curve`: the paper's Fig. 4, ball momentum (and return) per episode, the
+  ``window``-episode moving average of each seed, their mean over seeds with the spread
+  (min-max band), the hold baseline as a line.
+- :func:`plot_policy_map`: the paper's Fig. 5, the learned mean action ``mu`` [m/s] over
+  (CoM x [m], t [s]) with the executed deterministic trajectory on it.
+- :func:`make_run_figures`: both for a run folder (``python -m hoapcom.figures RUN_DIR``
+  rebuilds them from the files, e.g. from ``docs/results/``).
+
+Also the curve arithmetic shared with ``hoapcom.train``: :func:`moving_average` and
+:func:`episodes_to_converge` (definition in its docstring).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "CONVERGENCE_DEFINITION",
+    "episodes_to_converge",
+    "make_run_figures",
+    "moving_average",
+    "plot_learning_curve",
+    "plot_policy_map",
+    "read_metrics",
+    "seed_curves",
+]
+
+CONVERGENCE_DEFINITION = (
+    "first episode (1-based count) at which the trailing {window}-episode moving average of the "
+    "ball momentum, averaged over seeds, has covered {fraction:.0%} of its rise from the first "
+    "full window to the last: MA(e) >= MA_first + {fraction} (MA_last - MA_first); null if "
+    "MA_last <= MA_first (no rise)"
+)
+
+
+def moving_average(x: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average: ``m[e] = mean(x[max(0, e - window + 1) : e + 1])``.
+
+    Same length as x; the first ``window - 1`` entries average over the episodes so far.
+    NaN entries are ignored (a window of only NaN gives NaN).
+    """
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        raise ValueError(f"moving_average needs a 1-D series, got shape {a.shape}")
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    valid = np.isfinite(a)
+    cs = np.concatenate([[0.0], np.cumsum(np.where(valid, a, 0.0))])
+    cn = np.concatenate([[0], np.cumsum(valid)])
+    idx = np.arange(a.size)
+    lo = np.maximum(0, idx - window + 1)
+    n = cn[idx + 1] - cn[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (cs[idx + 1] - cs[lo]) / np.maximum(n, 1), np.nan)
+
+
+def episodes_to_converge(
+    curve: Sequence[float] | np.ndarray, window: int = 50, fraction: float = 0.95
+) -> int | None:
+    """Episodes needed to converge, per :data:`CONVERGENCE_DEFINITION`.
+
+    ``curve`` is the per-episode ball momentum (the mean over seeds for the run's number).
+    With ``m = moving_average(curve, window)``, ``w = min(window, len(curve))``,
+    ``start = m[w - 1]`` (the first full window: the initial policy's level) and
+    ``final = m[-1]`` (the last window: the learned level), returns ``e + 1`` for the first
+    ``e >= w - 1`` with ``m[e] >= start + fraction (final - start)``; None if
+    ``final <= start`` (nothing was learned) or the curve is empty.
+
+    Relative to the rise rather than to ``fraction * final``: the initial policy already
+    punches at the baseline's momentum, so "95 % of the final value" would be met at once.
+    """
+    a = np.asarray(curve, dtype=float)
+    if a.size == 0:
+        return None
+    m = moving_average(a, window)
+    w = min(window, a.size)
+    start, final = m[w - 1], m[-1]
+    if not (math.isfinite(start) and math.isfinite(final)):
+        return None
+    if final - start <= 1e-9 * (abs(start) + abs(final)):  # no rise (beyond rounding)
+        return None
+    target = start + fraction * (final - start)
+    hits = np.nonzero(m[w - 1 :] >= target)[0]
+    return int(hits[0] + w) if hits.size else None
+
+
+# ------------------------------------------------------------------------------ metrics files
+_INT_COLUMNS = ("seed", "episode", "fell", "jumped", "hit", "n_steps")
+
+
+def read_metrics(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a metrics.csv as dicts (ints for the integer columns, floats else, None if empty)."""
+    rows: list[dict[str, Any]] = []
+    with Path(path).open(newline="") as f:
+        for raw in csv.DictReader(f):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if v is None or v == "":
+                    row[k] = None
+                elif k in _INT_COLUMNS:
+                    row[k] = int(v)
+                else:
+                    try:
+                        row[k] = float(v)
+                    except ValueError:
+                        row[k] = v
+            rows.append(row)
+    return rows
+
+
+def seed_curves(
+    rows: Sequence[Mapping[str, Any]], key: str = "momentum"
+) -> tuple[list[int], np.ndarray]:
+    """Per-seed series of ``key`` by episode: (seeds, array (n_seeds, n_episodes)).
+
+    Series are cut to the shortest seed's length (so the mean over seeds is well defined).
+    """
+    by_seed: dict[int, dict[int, float]] = {}
+    for r in rows:
+        v = r.get(key)
+        by_seed.setdefault(int(r["seed"]), {})[int(r["episode"])] = (
+            math.nan if v is None else float(v)
+        )
+    seeds = sorted(by_seed)
+    if not seeds:
+        return [], np.zeros((0, 0))
+    n = min(len(d) for d in by_seed.values())
+    arr = np.full((len(seeds), n), np.nan)
+    for i, s in enumerate(seeds):
+        d = by_seed[s]
+        arr[i] = [d.get(e, math.nan) for e in range(n)]
+    return seeds, arr
+
+
+# ------------------------------------------------------------------------------ plots
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_learning_curve(
+    rows: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    *,
+    window: int = 50,
+    baseline: float | None = None,
+    learned: Mapping[int, float] | None = None,
+    paper: tuple[float, float] | None = (0.037, 0.085),
+) -> Path:
+    """Fig. 4: momentum and return vs. episode, per-seed moving averages, mean and spread.
+
+    ``rows`` are metrics rows (seed, episode, momentum, return); ``baseline`` [kg m/s] the hold
+    run; ``learned`` the deterministic final momentum per seed (drawn as markers at the end);
+    ``paper`` the paper's (baseline, learned) momentum as dotted lines (None: omitted).
+    """
+    plt = _pyplot()
+    path = Path(path)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for ax, key, label in (
+        (axes[0], "momentum", "ball momentum [kg m/s]"),
+        (axes[1], "return", "episode return"),
+    ):
+        seeds, arr = seed_curves(rows, key)
+        if not seeds or arr.shape[1] == 0:
+            continue
+        ep = np.arange(1, arr.shape[1] + 1)
+        ma = np.array([moving_average(a, window) for a in arr])
+        for s, m in zip(seeds, ma, strict=True):
+            ax.plot(ep, m, lw=0.7, alpha=0.45, label=f"seed {s}")
+        mean = np.nanmean(ma, axis=0)
+        if len(seeds) > 1:
+            ax.fill_between(
+                ep,
+                np.nanmin(ma, axis=0),
+                np.nanmax(ma, axis=0),
+                color="C0",
+                alpha=0.15,
+                label="spread (min-max)",
+            )
+        ax.plot(ep, mean, color="k", lw=1.8, label=f"mean of {len(seeds)} seeds")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if key == "momentum":
+            if baseline is not None:
+                ax.axhline(baseline, color="C3", ls="--", lw=1.2, label="hold baseline")
+            if paper is not None:
+                ax.axhline(paper[0], color="0.5", ls=":", lw=1.0, label="paper: hold 0.037")
+                ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label="paper: learned 0.085")
+            if learned:
+                ax.plot(
+                    [ep[-1]] * len(learned),
+                    list(learned.values()),
+                    "k^",
+                    ms=6,
+                    label="deterministic policy",
+                )
+            ax.set_title(f"learning curve: {window}-episode moving average (paper Fig. 4)")
+            ax.legend(fontsize=7, ncol=2, loc="best")
+    axes[1].set_xlabel("episode")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_policy_curve(
+    evals: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    *,
+    baseline: float | None = None,
+    learned: Mapping[int, float] | None = None,
+    paper: tuple[float, float] | None = (0.037, 0.085),
+) -> Path:
+    """An episodic learner's curve: the mean policy's momentum per generation, per seed.
+
+    ``evals`` are evals.csv rows (seed, episode = training episodes before the play,
+    momentum, fell, jumped); a play that fell or jumped is drawn as a cross. ``learned``: the
+    final mean's momentum per seed (markers at the end).
+    """
+    plt = _pyplot()
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    by_seed: dict[int, list[Mapping[str, Any]]] = {}
+    for r in evals:
+        by_seed.setdefault(int(r["seed"]), []).append(r)
+    end = 0
+    curves = []
+    for i, (seed, rs) in enumerate(sorted(by_seed.items())):
+        rs = sorted(rs, key=lambda r: int(r["episode"]))
+        ep = np.array([int(r["episode"]) for r in rs])
+        m = np.array([math.nan if r["momentum"] is None else float(r["momentum"]) for r in rs])
+        bad = np.array([bool(r.get("fell") or r.get("jumped")) for r in rs])
+        ax.plot(ep, m, lw=0.9, color=f"C{i % 10}", alpha=0.8, label=f"seed {seed}")
+        if bad.any():
+            ax.plot(ep[bad], m[bad], "x", color=f"C{i % 10}", ms=4)
+        end = max(end, int(ep[-1]) if len(ep) else 0)
+        curves.append((ep, m))
+    if len(curves) > 1:
+        n = min(len(c[1]) for c in curves)
+        mean = np.nanmean(np.array([c[1][:n] for c in curves]), axis=0)
+        ax.plot(curves[0][0][:n], mean, color="k", lw=1.8, label=f"mean of {len(curves)} seeds")
+    if baseline is not None:
+        ax.axhline(baseline, color="C3", ls="--", lw=1.2, label="hold baseline")
+        ax.axhline(2.3 * baseline, color="C3", ls=":", lw=1.0, label="2.3 x hold")
+    if paper is not None:
+        ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label="paper: learned 0.085")
+    if learned:
+        ax.plot([end] * len(learned), list(learned.values()), "k^", ms=6, label="final policy")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("ball momentum of the mean policy [kg m/s]")
+    ax.set_title("deterministic (mean) policy, played every generation; x: fell or jumped")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_policy_map(
+    learner_config: Any,
+    theta: np.ndarray,
+    x_range_m: tuple[float, float],
+    path: str | Path,
+    *,
+    trajectory: Mapping[str, Sequence[Any]] | None = None,
+    t_range: tuple[float, float] | None = None,
+    title: str = "learned policy",
+    resolution: int = 120,
+) -> Path:
+    """Fig. 5: ``clip(mu)`` [m/s] over (t [s], CoM x [m]) with the executed trajectory.
+
+    ``learner_config`` is the :class:`hoapcom.learn.LearnerConfig` (basis, clip); ``theta``
+    (n_features,) [m/s]; ``x_range_m`` the run's state range, mapped onto the box
+    (x_low, x_high); ``trajectory`` a dict with ``t`` [s] and ``com_x_m`` [m] lists.
+    """
+    from hoapcom.learn import GaussianBasis
+
+    plt = _pyplot()
+    path = Path(path)
+    basis = GaussianBasis.from_config(learner_config)
+    box = (learner_config.x_low, learner_config.x_high)
+    gain = (box[1] - box[0]) / (x_range_m[1] - x_range_m[0])  # box units per metre
+    t_lo, t_hi = t_range if t_range is not None else (learner_config.t_low, learner_config.t_high)
+    x_lo, x_hi = x_range_m
+    if trajectory is not None and trajectory.get("com_x_m"):
+        xs = np.asarray(trajectory["com_x_m"], dtype=float)
+        x_lo, x_hi = min(x_lo, float(xs.min())), max(x_hi, float(xs.max()))
+    T, X = np.meshgrid(
+        np.linspace(t_lo, t_hi, resolution), np.linspace(x_lo, x_hi, resolution), indexing="xy"
+    )
+    S = np.stack([box[0] + (X.ravel() - x_range_m[0]) * gain, T.ravel()], axis=1)
+    mu = basis.batch(S) @ np.asarray(theta, dtype=float)
+    mu = np.clip(mu, learner_config.action_low, learner_config.action_high).reshape(X.shape)
+    lim = max(float(np.abs(mu).max()), 1e-6)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    im = ax.pcolormesh(T, X * 1000.0, mu, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="auto")
+    fig.colorbar(im, ax=ax, pad=0.13, label="mean target CoM x velocity mu [m/s]")
+    if trajectory is not None and trajectory.get("t"):
+        ax.plot(
+            trajectory["t"],
+            np.asarray(trajectory["com_x_m"], float) * 1000.0,
+            "k.-",
+            ms=3,
+            lw=1.2,
+            label="executed (deterministic)",
+        )
+        ax.legend(loc="upper left", fontsize=8)
+    ax.axhline(x_range_m[0] * 1000.0, color="0.4", ls=":", lw=0.8)
+    ax.axhline(x_range_m[1] * 1000.0, color="0.4", ls=":", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("CoM x rel. support-polygon centre [mm]")
+    sec = ax.secondary_yaxis(
+        "right",
+        functions=(
+            lambda mm: box[0] + (mm / 1000.0 - x_range_m[0]) * gain,
+            lambda s: 1000.0 * (x_range_m[0] + (s - box[0]) / gain),
+        ),
+    )
+    sec.set_ylabel("s_x [box units]", fontsize=8)
+    ax.set_title(f"{title} (paper Fig. 5)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def make_run_figures(run_dir: str | Path) -> list[Path]:
+    """Learning curve and one policy map per seed for a run folder; returns the PNG paths.
+
+    Reads ``metrics.csv``, ``baseline.json``, ``summary.json`` (if present) and each
+    ``seed_N/checkpoint.npz`` with its ``seed_N/final_eval.json``.
+    """
+    run = Path(run_dir)
+    written: list[Path] = []
+    cfg = json.loads((run / "config.json").read_text())
+    window = int(cfg["run"].get("moving_average_window", 50))
+    baseline = None
+    if (run / "baseline.json").is_file():
+        baseline = json.loads((run / "baseline.json").read_text())["outcome"]["momentum"]
+    learned: dict[int, float] = {}
+    for ev in sorted(run.glob("seed_*/final_eval.json")):
+        d = json.loads(ev.read_text())
+        if d["outcome"].get("momentum") is not None:
+            learned[int(d["seed"])] = float(d["outcome"]["momentum"])
+    episodic = cfg.get("learner", {}).get("kind", "actor_critic") != "actor_critic"
+    evals = [r for p in sorted(run.glob("seed_*/evals.csv")) for r in read_metrics(p)]
+    if episodic and evals:
+        written.append(
+            plot_policy_curve(
+                evals, run / "learning_curve.png", baseline=baseline, learned=learned or None
+            )
+        )
+    elif (run / "metrics.csv").is_file():
+        rows = read_metrics(run / "metrics.csv")
+        # markers only for the seeds whose curves are drawn: a seed folder left from an earlier
+        # sitting (not in metrics.csv) was evaluated at another episode
+        curve_seeds = {int(r["seed"]) for r in rows}
+        learned = {s: m for s, m in learned.items() if s in curve_seeds}
+        if rows:
+            written.append(
+                plot_learning_curve(
+                    rows,
+                    run / "learning_curve.png",
+                    window=window,
+                    baseline=baseline,
+                    learned=learned or None,
+                )
+            )
+    from hoapcom.learn import LearnerConfig, load_checkpoint
+
+    for ck in sorted(run.glob("seed_*/checkpoint.npz")):
+        payload = load_checkpoint(ck)
+        seed = int(payload["seed"])
+        ev_path = ck.parent / "final_eval.json"
+        traj = json.loads(ev_path.read_text())["trajectory"] if ev_path.is_file() else None
+        sim = payload["run"]["sim"]
+        written.append(
+            plot_policy_map(
+                LearnerConfig.from_dict(payload["run"]["learner"]),
+                np.asarray(payload["learner"]["theta"]),
+                tuple(payload["run"]["run"]["state_x_range_m"]),
+                run / f"policy_map_seed{seed}.png",
+                trajectory=traj,
+                t_range=(sim["policy_start"], sim["episode_length"]),
+                title=f"learned policy, seed {seed}, {payload['episode']} episodes",
+            )
+        )
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hoapcom.figures RUN_DIR``: rebuild a run's figures from its files."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m hoapcom.figures", description=main.__doc__)
+    p.add_argument("run_dir", help="a hoapcom.train output folder")
+    args = p.parse_args(argv)
+    run = Path(args.run_dir)
+    if not (run / "config.json").is_file():
+        print(
+            f"hoapcom.figures: error: {run} is not a run folder (no config.json)", file=sys.stderr
+        )
+        return 2
+    for path in make_run_figures(run):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

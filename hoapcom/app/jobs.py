@@ -1,0 +1,253 @@
+"""Scheduling a training run: jobs (a seed, the hold baseline), workers, failures.
+
+The actor-critic trains one seed per job, in this process or in spawned worker processes
+(:func:`run_in_workers`); an episodic learner trains its seeds one after the other, each
+generation's plays spread over a rollout executor (:func:`run_episodic`). A failed seed comes
+back as a :class:`SeedFailure` and the others go on; only Ctrl-C stops the run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import signal
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hoapcom.app.actor_critic_seed import train_actor_critic_seed
+from hoapcom.app.adapters import build_env
+from hoapcom.app.config import USER_ERRORS, RunConfig
+from hoapcom.app.episodic_seed import train_episodic_seed
+from hoapcom.app.rollouts import make_executor, play
+from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
+from hoapcom.learn import CheckpointError, DivergenceError
+
+Report = Callable[[tuple], None]
+EnvFactory = Callable[[RunConfig], Any]
+
+
+@dataclass
+class SeedFailure:
+    """One seed's failure: kind is 'divergence', 'checkpoint', 'config' or 'crash'."""
+
+    seed: int | None
+    kind: str
+    error_type: str
+    message: str
+
+
+@dataclass
+class Job:
+    """A unit of work: train (and evaluate) one seed, or play the hold baseline."""
+
+    kind: str  # "seed" or "baseline"
+    seed: int | None
+    out: str
+    config: dict[str, Any]  # RunConfig.to_dict()
+    evaluate: bool = True
+    parent_pid: int | None = None  # set in subprocesses: exit if the parent dies
+    env_factory: EnvFactory | None = None
+    on_episode: Callable[[int, int], None] | None = None  # tests: called after each episode
+
+    @property
+    def key(self) -> str:
+        return "baseline" if self.kind == "baseline" else f"seed_{self.seed}"
+
+    def make_env(self, config: RunConfig) -> Any:
+        return self.env_factory(config) if self.env_factory is not None else build_env(config)
+
+
+def play_baseline(job: Job, report: Report) -> None:
+    """The hold baseline (deterministic, shared by all seeds) into OUT/baseline.json."""
+    from hoapcom.sim.policies import HoldPolicy
+
+    config = RunConfig.from_dict(job.config, where="run config")
+    env = job.make_env(config)
+    try:
+        o, traj = play(env, HoldPolicy())
+    finally:
+        env.close()
+    write_json_atomic(
+        Path(job.out) / "baseline.json",
+        finite_json(
+            {
+                "policy": "hold",
+                "outcome": o,
+                "trajectory": traj,
+                "sim": config.sim.to_dict(),
+                "balance": config.to_dict()["balance"],
+            }
+        ),
+    )
+    report(("baseline", o.get("momentum")))
+
+
+def run_job(job: Job, report: Report) -> SeedFailure | None:
+    """Run an actor-critic seed or the baseline; a failure becomes a SeedFailure."""
+    if job.kind == "baseline":
+        return run_guarded(None, Path(job.out), lambda: play_baseline(job, report))
+
+    def work() -> None:
+        config = RunConfig.from_dict(job.config, where="run config")
+        train_actor_critic_seed(
+            Path(job.out),
+            config,
+            int(job.seed),  # type: ignore[arg-type]
+            job.make_env,
+            report,
+            evaluate=job.evaluate,
+            parent_pid=job.parent_pid,
+            on_episode=job.on_episode,
+        )
+
+    return run_guarded(job.seed, Path(job.out), work)
+
+
+def run_guarded(seed: int | None, out: Path, work: Callable[[], None]) -> SeedFailure | None:
+    """Run one seed's (or the baseline's) work; a failure becomes a SeedFailure.
+
+    KeyboardInterrupt propagates.
+    """
+    try:
+        work()
+    except DivergenceError as exc:
+        ck = checkpoint_path(out, seed) if seed is not None else None
+        where = (
+            f" The last good checkpoint {ck} is intact (nothing is written after a NaN); a "
+            "resume would repeat the same episodes, so start a new run (new --out) with a "
+            "smaller learner.eta or learner.alpha_v."
+            if ck is not None and ck.exists()
+            else " No checkpoint was written for this seed."
+        )
+        return SeedFailure(seed, "divergence", type(exc).__name__, f"{exc}{where}")
+    except CheckpointError as exc:
+        return SeedFailure(seed, "checkpoint", type(exc).__name__, str(exc))
+    except USER_ERRORS as exc:
+        return SeedFailure(seed, "config", type(exc).__name__, str(exc))
+    except Exception as exc:  # a bug or a simulator failure: keep the traceback
+        tb = traceback.format_exc(limit=8)
+        return SeedFailure(seed, "crash", type(exc).__name__, f"{exc}\n{tb}")
+    return None
+
+
+def worker_main(job: Job, q: Any) -> None:
+    """Entry point of a spawned worker process: run the job, report through q."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent coordinates Ctrl-C
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    failure = run_job(job, q.put)
+    q.put(("failed", job.key, failure) if failure is not None else ("done", job.key))
+
+
+def run_in_process(jobs: list[Job], report: Report) -> list[SeedFailure]:
+    """Run the jobs one after the other in this process."""
+    failures = []
+    for job in jobs:
+        f = run_job(job, report)
+        if f is not None:
+            failures.append(f)
+    return failures
+
+
+def run_in_workers(jobs: list[Job], workers: int, report: Report) -> list[SeedFailure]:
+    """Run jobs in up to `workers` spawned processes; a worker builds its own PunchEnv."""
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    pending = list(jobs)
+    running: dict[str, Any] = {}
+    finished: set[str] = set()
+    failures: list[SeedFailure] = []
+    seed_of = {j.key: j.seed for j in jobs}
+
+    def drain(block: bool) -> None:
+        try:
+            msg = q.get(timeout=0.25) if block else q.get_nowait()
+        except queue_mod.Empty:
+            return
+        while True:
+            if msg[0] == "done":
+                finished.add(msg[1])
+            elif msg[0] == "failed":
+                finished.add(msg[1])
+                failures.append(msg[2])
+            else:
+                report(msg)
+            try:
+                msg = q.get_nowait()
+            except queue_mod.Empty:
+                return
+
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                job = pending.pop(0)
+                job.parent_pid = os.getpid()
+                p = ctx.Process(
+                    target=worker_main, args=(job, q), name=f"hoapcom-{job.key}", daemon=True
+                )
+                p.start()
+                running[job.key] = p
+            drain(block=True)
+            for key, p in list(running.items()):
+                if p.is_alive():
+                    continue
+                p.join()
+                drain(block=False)
+                if key not in finished:
+                    failures.append(
+                        SeedFailure(
+                            seed_of[key],
+                            "crash",
+                            "WorkerDied",
+                            f"the worker process exited with code {p.exitcode} without a result",
+                        )
+                    )
+                del running[key]
+    finally:
+        for p in running.values():
+            if p.is_alive():
+                p.terminate()
+        for p in running.values():
+            p.join(timeout=10)
+        q.close()
+    return failures
+
+
+def run_episodic(
+    jobs: list[Job],
+    config: RunConfig,
+    workers: int,
+    report: Report,
+    env_factory: EnvFactory | None,
+    on_generation: Callable[[int, int], None] | None,
+) -> list[SeedFailure]:
+    """An episodic learner's run: the baseline, then each seed's generations on one executor."""
+    failures = run_in_process([j for j in jobs if j.kind == "baseline"], report)
+    seeds = [j for j in jobs if j.kind == "seed"]
+    if not seeds:
+        return failures
+    executor = make_executor(config, workers, env_factory)
+    try:
+        for j in seeds:
+            f = run_guarded(
+                j.seed,
+                Path(j.out),
+                lambda j=j: train_episodic_seed(
+                    Path(j.out),
+                    config,
+                    int(j.seed),  # type: ignore[arg-type]
+                    executor,
+                    report,
+                    evaluate=j.evaluate,
+                    env_factory=env_factory,
+                    on_generation=on_generation,
+                ),
+            )
+            if f is not None:
+                failures.append(f)
+    finally:
+        executor.close()
+    return failures

@@ -1,0 +1,586 @@
+"""Train the CoM-velocity policy on the punch task: ``python -m hoapcom.train``.
+
+The training job: it prepares the run folder, schedules the seeds (:mod:`hoapcom.app.jobs`),
+shows the progress, and writes the summary and the figures::
+
+    OUT/config.json          the resolved configuration (reload it with --config OUT/config.json)
+    OUT/metrics.csv          one row per training episode and seed (merged from seed_N/)
+    OUT/summary.json         baseline vs. learned momentum, ratio, convergence, falls, wall time
+    OUT/baseline.json        the hold episode's outcome
+    OUT/learning_curve.png   the learning curve;  OUT/policy_map_seedN.png  the learned policy
+    OUT/snapshots.png        the median seed's learned punch (hoapcom.sim.render)
+    OUT/sittings.jsonl       one line per sitting (start, elapsed, workers, interrupted?)
+    OUT/seed_N/metrics.csv   live per-episode log of seed N (appended and flushed per episode)
+    OUT/seed_N/checkpoint.npz   atomic checkpoint (every generation of an episodic learner,
+                             every run.checkpoint_every episodes of the actor-critic)
+    OUT/seed_N/final_eval.json  the deterministic policy's outcome and trajectory
+    OUT/seed_N/evals.csv     deterministic plays: an episodic learner's mean every generation,
+                             the actor-critic's every run.eval_every episodes
+    OUT/seed_N/best.npz      the best standing play (hoapcom.app.selections), with
+                             OUT/seed_N/best_eval.json its row
+    OUT/seed_N/averaged.npz  the actor-critic's tail-averaged policy (run.eval_every > 0,
+                             run.average_tail > 0), with OUT/seed_N/averaged_eval.json its play
+
+Usage::
+
+    python -m hoapcom.train                          # the default: CMA-ES from zero, 5 seeds
+    python -m hoapcom.train --preset paper           # the paper: 3000 episodes x 5 seeds
+    python -m hoapcom.train --episodes 200 --seeds 0,1 --workers 2 --out runs/try
+    python -m hoapcom.train --config my.toml --set learner.eta=0.1 --out runs/eta01
+    python -m hoapcom.train --resume runs/try        # continue after Ctrl-C or a kill
+    python -m hoapcom.train --resume runs/try --episodes 400 --seeds 0-4  # extend a run
+    python -m hoapcom.train --init-from runs/try --set learner.sigma=0.01 --out runs/phase2
+
+Resuming continues each seed from its checkpoint (learner parameters, random-generator state and
+the metrics so far) and gives bit for bit the result of an uninterrupted run: the simulator is
+deterministic and every random draw comes from the seed's saved generator. Only the fields
+that do not change what a seed learns may differ on resume (episodes, seeds, checkpoint_every,
+eval_every, the analysis settings).
+
+The job's modules (all in :mod:`hoapcom.app`): this one (the run folder's preparation, the
+progress bar, the CLI), :mod:`~hoapcom.app.jobs` (scheduling), :mod:`~hoapcom.app.actor_critic_seed`
+and :mod:`~hoapcom.app.episodic_seed` (one seed of each kind of learner),
+:mod:`~hoapcom.app.checkpoints` (the seed checkpoints), :mod:`~hoapcom.app.run_folder` (paths,
+CSV, the atomic writer, locks, exit codes), :mod:`~hoapcom.app.selections` (``best.npz``,
+``averaged.npz``) and :mod:`~hoapcom.app.summary` (``summary.json``).
+
+Exit codes: 0 done; 2 bad configuration or usage; 3 missing / corrupt checkpoint or run folder;
+4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from hoapcom.app import actor_critic_seed, episodic_seed
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import (
+    check_checkpoint,
+    check_missing_checkpoint,
+    read_init_source,
+    read_seed_checkpoint,
+)
+from hoapcom.app.config import (
+    DEFAULT_PRESET,
+    PRESETS,
+    USER_ERRORS,
+    RunConfig,
+    RunConfigError,
+    add_config_arguments,
+    load_run_config,
+    parse_seeds,
+    preset_config,
+)
+from hoapcom.app.jobs import (
+    Job,
+    SeedFailure,
+    run_episodic,
+    run_in_process,
+    run_in_workers,
+)
+from hoapcom.app.run_folder import (
+    EXIT_CHECKPOINT,
+    EXIT_CRASH,
+    EXIT_DIVERGED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    METRICS_COLUMNS,
+    RunFolderError,
+    TrainError,
+    append_sitting,
+    checkpoint_path,
+    flock,
+    machine_info,
+    merge_metrics,
+    seed_dir,
+    write_json_atomic,
+)
+from hoapcom.app.summary import build_summary, print_summary
+from hoapcom.learn import CheckpointError, DivergenceError, LearnError
+
+__all__ = [
+    "METRICS_COLUMNS",
+    "RunFailed",
+    "RunFolderError",
+    "SeedFailure",
+    "TrainError",
+    "build_summary",
+    "main",
+    "merge_metrics",
+    "run_training",
+]
+
+
+class RunFailed(TrainError):
+    """One or more seeds failed; the others finished. ``failures`` lists them."""
+
+    def __init__(self, failures: list[SeedFailure]) -> None:
+        self.failures = failures
+        lines = [
+            f"{'baseline' if f.seed is None else f'seed {f.seed}'}: {f.error_type}: {f.message}"
+            for f in failures
+        ]
+        super().__init__("\n".join(lines))
+        kinds = {f.kind for f in failures}
+        self.exit_code = (
+            EXIT_DIVERGED
+            if "divergence" in kinds
+            else EXIT_CHECKPOINT
+            if "checkpoint" in kinds
+            else EXIT_USAGE
+            if "config" in kinds
+            else EXIT_CRASH
+        )
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into an interrupt so workers are stopped and files merged."""
+
+
+# ------------------------------------------------------------------------------ progress
+class _Progress:
+    """tqdm bar over all episodes of all seeds, with the running ball momentum."""
+
+    def __init__(self, total: int, initial: int, enabled: bool, window: int) -> None:
+        from tqdm import tqdm
+
+        self.window = window
+        self.recent: dict[int, list[float]] = {}
+        self.falls = 0
+        self.baseline: float | None = None
+        self.bar = tqdm(
+            total=total,
+            initial=initial,
+            unit="ep",
+            disable=not enabled,
+            dynamic_ncols=True,
+            smoothing=0.05,
+            desc="training",
+        )
+
+    def handle(self, msg: tuple) -> None:
+        kind = msg[0]
+        if kind == "generation":  # an episodic learner's generation: its mean policy's play
+            _, seed, gen, _episodes, population, mean, falls = msg
+            self.falls += falls
+            self.bar.update(population)
+            m = mean.get("momentum")
+            stood = not (mean.get("fell") or mean.get("jumped"))
+            post = {
+                "mean policy": "-"
+                if m is None
+                else f"{m:.4f} kg m/s"
+                + (f" ({m / self.baseline:.2f}x)" if self.baseline else "")
+                + ("" if stood else " falls"),
+                "seed": seed,
+                "gen": gen,
+                "fall/jump": self.falls,
+            }
+            self.bar.set_postfix(post, refresh=False)
+        elif kind == "episode":
+            _, seed, _idx, momentum, _ret, fell, jumped = msg
+            buf = self.recent.setdefault(seed, [])
+            if momentum is not None:
+                buf.append(float(momentum))
+                del buf[: -self.window]
+            self.falls += int(fell or jumped)
+            self.bar.update(1)
+            means = [sum(b) / len(b) for b in self.recent.values() if b]
+            post = {
+                "p": f"{sum(means) / len(means):.4f} kg m/s" if means else "-",
+                "last": f"s{seed} {momentum:.4f}" if momentum is not None else "-",
+                "fall/jump": self.falls,
+            }
+            if self.baseline:
+                post["hold"] = f"{self.baseline:.4f}"
+            self.bar.set_postfix(post, refresh=False)
+        elif kind == "baseline":
+            self.baseline = msg[1]
+
+    def write(self, text: str) -> None:
+        self.bar.write(text, file=sys.stderr)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+# ------------------------------------------------------------------------------ the run
+def _prepare_folder(
+    out: Path,
+    config: RunConfig,
+    resume: bool,
+    resume_overrides: Callable[[RunConfig], RunConfig] | None,
+) -> RunConfig:
+    cfg_path = out / "config.json"
+    if resume:
+        if not cfg_path.is_file():
+            raise RunFolderError(
+                f"nothing to resume in {out}: no config.json (the folder holds no run). Check "
+                "the path, or start a new run without --resume"
+            )
+        try:
+            stored = RunConfig.from_dict(json.loads(cfg_path.read_text()), where=str(cfg_path))
+        except ValueError as exc:
+            if isinstance(exc, RunConfigError):
+                raise
+            raise RunFolderError(f"{cfg_path} is corrupt ({exc}): cannot resume") from None
+        new = resume_overrides(stored) if resume_overrides is not None else stored
+        diffs = new.result_differences(stored)
+        if diffs:
+            raise RunConfigError(
+                f"cannot resume {out} with a different learning configuration "
+                f"({', '.join(diffs)}): these change what a seed learns. Resume without them, "
+                "or start a new run with another --out"
+            )
+        config = new
+    else:
+        if cfg_path.exists() or any(out.glob("seed_*/checkpoint.npz")):
+            raise RunFolderError(
+                f"{out} already holds a run: continue it with --resume {out}, or choose "
+                "another --out"
+            )
+    return config
+
+
+def _seed_done(out: Path, config: RunConfig, seed: int, evaluate: bool) -> tuple[int, bool]:
+    """(episodes in the checkpoint, nothing left to do); validates the checkpoint."""
+    path = checkpoint_path(out, seed)
+    if not path.exists():
+        check_missing_checkpoint(out, config, seed)
+        return 0, False
+    ck = read_seed_checkpoint(path)
+    check_checkpoint(ck, config, seed)
+    loop = episodic_seed if config.learner.episodic else actor_critic_seed
+    evaluated = loop.seed_done(out, config, seed, ck.episode)
+    done = ck.episode >= config.episodes_to_train and (not evaluate or evaluated)
+    return ck.episode, done
+
+
+def _baseline_done(out: Path, config: RunConfig) -> bool:
+    path = out / "baseline.json"
+    if not path.is_file():
+        return False
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    want = json.loads(
+        json.dumps({"sim": config.sim.to_dict(), "balance": config.to_dict()["balance"]})
+    )
+    return d.get("sim") == want["sim"] and d.get("balance") == want["balance"]
+
+
+def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[str]:
+    from hoapcom.app.figures import make_run_figures
+
+    written = [p.name for p in make_run_figures(out)]
+    strip = _snapshots(out, config, log)
+    if strip:
+        written.append(strip)
+    return written
+
+
+def _snapshots(out: Path, config: RunConfig, log: Callable[[str], None]) -> str | None:
+    """Fig. 6 for the seed with the median learned momentum, if hoapcom.sim.render is available."""
+    times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
+    if not times:
+        return None
+    try:
+        from hoapcom.sim.render import snapshot_strip
+    except ImportError as exc:
+        log(
+            "note: snapshots.png skipped: hoapcom.sim.render.snapshot_strip is not available "
+            f"({exc})"
+        )
+        return None
+    moms = {}
+    for s in config.seeds:
+        d = json.loads((seed_dir(out, s) / "final_eval.json").read_text())
+        moms[s] = d["outcome"]["momentum"] or 0.0
+    order = sorted(moms, key=lambda s: moms[s])
+    seed = order[len(order) // 2]
+    ck = read_seed_checkpoint(checkpoint_path(out, seed))
+    env = build_env(config)
+    try:
+        snapshot_strip(
+            env, LearnedPolicy(ck.policy(), make_scaler(config)), times, out / "snapshots.png"
+        )
+    finally:
+        env.close()
+    return "snapshots.png"
+
+
+def run_training(
+    config: RunConfig,
+    out: str | os.PathLike[str],
+    *,
+    resume: bool = False,
+    resume_overrides: Callable[[RunConfig], RunConfig] | None = None,
+    workers: int = 1,
+    progress: bool = True,
+    evaluate: bool = True,
+    figures: bool = True,
+    env_factory: Callable[[RunConfig], Any] | None = None,
+    on_episode: Callable[[int, int], None] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Train every seed of config into the folder out; returns summary.json's content.
+
+    ``resume`` continues the run stored in out (its config.json; ``resume_overrides`` maps it
+    to the config to continue with, e.g. more episodes). ``workers`` > 1 runs the seeds (and
+    the hold baseline) in that many spawned processes. ``evaluate=False`` skips the baseline,
+    the deterministic evaluations, the summary and the figures (returns {}). ``env_factory``
+    (RunConfig -> env, picklable for workers > 1) replaces the PunchEnv, ``on_episode(seed,
+    episode)`` is called after each episode in the process that runs it (tests).
+
+    Raises RunConfigError / RunFolderError / CheckpointError before anything runs, RunFailed
+    if a seed failed (the others finish), KeyboardInterrupt when interrupted.
+    """
+    out = Path(out)
+    say = log or (lambda s: print(s, file=sys.stderr))
+    if workers < 1:
+        raise RunConfigError(f"--workers {workers}: must be >= 1")
+    started = time.time()
+    t0 = time.perf_counter()
+    if resume and not (out / "config.json").is_file():
+        raise RunFolderError(
+            f"nothing to resume in {out}: no config.json (the folder holds no run). Check the "
+            "path, or start a new run without --resume"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    with flock(out / ".lock", f"run folder {out}"):
+        config = _prepare_folder(out, config, resume, resume_overrides)
+        status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
+        if config.init_from:  # fail now, not in a worker after the others started
+            for s in config.seeds:
+                if status[s][0] == 0:
+                    read_init_source(config, s)
+        write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
+        jobs: list[Job] = []
+
+        def job(kind: str, seed: int | None) -> Job:
+            return Job(
+                kind, seed, str(out), config.to_dict(), evaluate, None, env_factory, on_episode
+            )
+
+        if evaluate and not _baseline_done(out, config):
+            jobs.append(job("baseline", None))
+        jobs += [job("seed", s) for s in config.seeds if not status[s][1]]
+        done_eps = sum(min(status[s][0], config.episodes_to_train) for s in config.seeds)
+        total = config.episodes_to_train * len(config.seeds)
+        if config.learner.episodic:  # the seeds in turn, each generation over the workers
+            n_workers = max(1, workers)
+        else:  # one seed per worker
+            n_workers = max(1, min(workers, len(jobs)))
+        say(
+            f"hoapcom.train: {config.describe()} -> {out} ({n_workers} worker"
+            f"{'s' if n_workers > 1 else ''}; {done_eps}/{total} episodes done)"
+        )
+        bar = _Progress(total, done_eps, progress, config.moving_average_window)
+        interrupted = False
+        try:
+            if config.learner.episodic:
+                failures = run_episodic(
+                    jobs, config, n_workers, bar.handle, env_factory, on_episode
+                )
+            elif n_workers == 1 or not jobs:
+                failures = run_in_process(jobs, bar.handle)
+            else:
+                failures = run_in_workers(jobs, n_workers, bar.handle)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise
+        finally:
+            bar.close()
+            merge_metrics(out, config.seeds)
+            append_sitting(
+                out,
+                {
+                    "started": datetime.fromtimestamp(started).isoformat(timespec="seconds"),
+                    "elapsed_seconds": time.perf_counter() - t0,
+                    "workers": n_workers,
+                    "seeds": list(config.seeds),
+                    "episodes": config.episodes,
+                    "interrupted": interrupted,
+                    "machine": machine_info(),
+                },
+            )
+        if failures:
+            raise RunFailed(failures)
+        if not evaluate:
+            return {}
+        summary = build_summary(out, config)
+        write_json_atomic(out / "summary.json", summary)
+        if figures:
+            summary_figs = _figures(out, config, say)
+            say(f"figures: {', '.join(summary_figs)}")
+        return summary
+
+
+# ------------------------------------------------------------------------------ CLI
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m hoapcom.train",
+        description="Learn the forward CoM velocity of the HOAP-2 punch (Matsubara et al., "
+        "ICRA 2007). Defaults reproduce the paper: 3000 episodes x 5 seeds.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Precedence: defaults < --config FILE < --set < --episodes/--seeds. "
+        "Exit codes: 0 ok, 2 bad input, 3 checkpoint/run-folder problem, 4 divergence (NaN), "
+        "1 crash, 130 interrupted.",
+    )
+    p.add_argument("--episodes", type=int, help="episodes per seed (run.episodes; paper 3000)")
+    p.add_argument("--seeds", help="seeds, e.g. 0,1,2 or 0-4 (run.seeds; paper 5 seeds)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel worker processes, one seed each (default: the number of CPUs)",
+    )
+    p.add_argument("--out", help="run folder (default runs/<YYYYmmdd-HHMMSS>)")
+    p.add_argument(
+        "--resume",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="DIR",
+        help="continue the run in DIR (or --out) from its checkpoints; --episodes/--seeds may "
+        "extend it",
+    )
+    p.add_argument(
+        "--init-from",
+        metavar="DIR",
+        help="start each seed from the weights of DIR/seed_N/checkpoint.npz, e.g. a second "
+        "phase with a smaller sigma (run.init_from)",
+    )
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="the configuration a new run starts from, before --config and --set: "
+        + "; ".join(f"{k}: {v}" for k, v in sorted(PRESETS.items()))
+        + f" (default: {DEFAULT_PRESET})",
+    )
+    add_config_arguments(p, "TOML file: [run] [learner] [sim] [balance]", "learner.eta=0.1")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
+    return p
+
+
+def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) -> RunConfig:
+    """--config and --set onto config (when base_given), then --episodes / --seeds / --init-from."""
+    if base_given:
+        config = load_run_config(args.config, args.overrides, base=config)
+    changes: dict[str, Any] = {}
+    if args.episodes is not None:
+        changes["episodes"] = args.episodes
+    if args.seeds is not None:
+        changes["seeds"] = parse_seeds(args.seeds)
+    if args.init_from is not None:
+        changes["init_from"] = args.init_from
+    if changes:
+        try:
+            config = config.replace(**changes)
+        except RunConfigError as exc:
+            raise RunConfigError(f"command line: {exc}", field=exc.field) from None
+    return config
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (see the module docstring)."""
+    args = _parser().parse_args(argv)
+    # Children inherit this: numpy's BLAS threads would steal the cores from PyBullet.
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    if args.resume is not False and args.preset is not None:
+        print(
+            f"hoapcom.train: error: --preset {args.preset} with --resume: a resumed run keeps "
+            "its own config.json; a preset only starts new runs",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    if args.resume is not False:
+        out = args.resume if isinstance(args.resume, str) else args.out
+        if out is None:
+            print(
+                "hoapcom.train: error: --resume needs the run folder: --resume DIR or --out DIR",
+                file=sys.stderr,
+            )
+            return EXIT_USAGE
+        if isinstance(args.resume, str) and args.out and Path(args.out) != Path(args.resume):
+            print(
+                f"hoapcom.train: error: --resume {args.resume} and --out {args.out} disagree",
+                file=sys.stderr,
+            )
+            return EXIT_USAGE
+    else:
+        out = args.out or str(Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
+    old_handler = None
+    if _in_main_thread():
+        old_handler = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        if args.resume is not False:
+            config = RunConfig()  # replaced by the stored one
+
+            def overrides(stored: RunConfig) -> RunConfig:
+                return _apply_cli(stored, args, base_given=bool(args.config or args.overrides))
+        else:
+            config = _apply_cli(preset_config(args.preset or DEFAULT_PRESET), args, True)
+            overrides = None  # type: ignore[assignment]
+        workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+        summary = run_training(
+            config,
+            out,
+            resume=args.resume is not False,
+            resume_overrides=overrides,
+            workers=workers,
+            progress=not args.no_progress,
+            figures=not args.no_figures,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"hoapcom.train: interrupted; every seed keeps its last checkpoint (at most "
+            f"run.checkpoint_every episodes lost). Continue with: python -m hoapcom.train "
+            f"--resume {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except RunFailed as exc:
+        for line in str(exc).splitlines():
+            print(f"hoapcom.train: error: {line}", file=sys.stderr)
+        return exc.exit_code
+    except TrainError as exc:
+        print(f"hoapcom.train: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except CheckpointError as exc:
+        print(f"hoapcom.train: checkpoint error: {exc}", file=sys.stderr)
+        return EXIT_CHECKPOINT
+    except DivergenceError as exc:
+        print(f"hoapcom.train: error: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
+    except (*USER_ERRORS, LearnError) as exc:  # type: ignore[misc]
+        print(f"hoapcom.train: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        if old_handler is not None:
+            signal.signal(signal.SIGTERM, old_handler)
+    print_summary(summary, Path(out))
+    return EXIT_OK
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
