@@ -24,8 +24,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from hoapcom.control.zmp import convex_hull_2d, measured_zmp
 from hoapcom.errors import ConfigurationError, FrameNotFound
+from hoapcom.geometry import convex_hull_2d, measured_zmp
 from hoapcom.robot import Robot, hoap2_urdf_path, load_hoap2
 
 __all__ = [

@@ -24,8 +24,8 @@ from hoapcom.sim.policies import Policy
 from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
-from hoapcom.control.zmp import measured_zmp, support_polygon_margin
 from hoapcom.errors import SolverError
+from hoapcom.geometry import measured_zmp, support_polygon_margin
 
 __all__ = ["Outcome", "PunchEnv", "Transition", "run_episode"]
 

@@ -29,8 +29,9 @@ import pinocchio as pin
 from hoapcom.control.compensation import ZmpCompensationConfig, ZmpCompensator
 from hoapcom.control.pendulum import InvertedPendulumPid, PendulumPidConfig
 from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
-from hoapcom.control.zmp import SupportRegion
+from hoapcom.control.tasks import ComFeetTask, FramePositionTask
 from hoapcom.errors import ConfigError
+from hoapcom.geometry import SupportRegion
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot
 
@@ -127,8 +128,9 @@ class BalanceController:
         self.robot = robot
         self.dt = float(dt)
         self.config = cfg = config or BalanceConfig()
-        red = cfg.redundancy or RedundancyConfig.from_right_arm_mask(robot.mask("right_arm"))
-        self.solver = RedundancySolver(red)
+        self.solver = RedundancySolver(cfg.redundancy or RedundancyConfig.paper(robot))
+        self.com_task = ComFeetTask(robot.feet, cfg.k_com, cfg.k_foot_rot)
+        self.fist_task = FramePositionTask(robot.hand, cfg.k_hand)
         self.pid = InvertedPendulumPid(cfg.pid, dt)
         self.comp = ZmpCompensator(cfg.compensation, dt, robot.mass)
         self.kin = Kinematics(robot)
@@ -138,8 +140,9 @@ class BalanceController:
         self._v_max = robot.v_max * cfg.velocity_limit_scale
         self._q = robot.standing.copy()
         self._q_dot = np.zeros(robot.n)
-        self._v1 = np.zeros(12)
-        self._v2 = np.zeros(3)
+        self._fist_ref = np.zeros(3)
+        self._fist_vel = np.zeros(3)
+        self._com_target = np.zeros(3)
         self._v_ref = np.zeros(2)
         self._com_vel = np.zeros(2)
         self._R_wt = np.eye(3)  # torso orientation in the world (model), previous tick
@@ -205,10 +208,9 @@ class BalanceController:
         ``fist_x``, ``fist_x_dot``: right-fist x reference [m] and its rate [m/s], torso frame;
         ``p_meas``: measured ZMP (2,) m world, for the optional compensation correction.
         """
-        cfg = self.config
         robot = self.robot
         kin = self.kin
-        lf, rf = robot.feet
+        lf = robot.feet[0]
         # The model's world frame is anchored at the left sole (fixed in the world by definition)
         self._origin = self.feet_world[0] - kin.position(lf)
         com = self._origin + kin.com
@@ -223,37 +225,24 @@ class BalanceController:
         self._com_vel[:] = vel
         # desired CoM = nominal + offset (x, y), nominal height; P feedback on the model error
         c_des_xy = self.com_nominal[:2] + self.comp.offset
-        v1 = self._v1
-        kc = cfg.k_com
-        vx = vel[0] + kc * (c_des_xy[0] - com[0])
-        vy = vel[1] + kc * (c_des_xy[1] - com[1])
-        vz = kc * (self.com_nominal[2] - com[2])
-        # CoM relative to each sole: the soles are fixed in the world, so the same velocity, with
-        # the feet's drift (model) folded into the position error
-        for k, f in enumerate((lf, rf)):
-            drift = (self._origin + kin.position(f)) - self.feet_world[k]
-            v1[3 * k + 0] = vx + kc * drift[0]
-            v1[3 * k + 1] = vy + kc * drift[1]
-            v1[3 * k + 2] = vz + kc * drift[2]
-            R_ft = self._R_wt.T @ kin.rotation(f)  # sole in the torso frame
-            err = pin.log3(self._R_foot_torso0[k] @ R_ft.T)  # torso axes
-            v1[6 + 3 * k : 9 + 3 * k] = cfg.k_foot_rot * (self._R_wt @ err)
-        # 3. fist task in the torso frame, expressed in world-aligned axes
-        R = self._R_wt
-        fist = R.T @ kin.position(robot.hand)
-        kh = cfg.k_hand
-        v_t = np.array(
-            [
-                fist_x_dot + kh * (fist_x - fist[0]),
-                kh * (self.fist_hold[1] - fist[1]),
-                kh * (self.fist_hold[2] - fist[2]),
-            ]
+        self._com_target[:2] = c_des_xy
+        self._com_target[2] = self.com_nominal[2]
+        self.com_task.set_references(
+            com_velocity=vel,
+            com_target=self._com_target,
+            origin=self._origin,
+            feet_world=self.feet_world,
+            torso_rotation=self._R_wt,
+            foot_rotations_torso=self._R_foot_torso0,
         )
-        self._v2[:] = R @ v_t
+        # 3. fist task in the torso frame: x from the punch reference, y and z held
+        self._fist_ref[0] = fist_x
+        self._fist_ref[1:] = self.fist_hold[1:]
+        self._fist_vel[0] = fist_x_dot
+        self.fist_task.set_target(self._fist_ref, self._fist_vel, self._R_wt)
+        fist = self.fist_task.position(kin)
         lb, ub = velocity_bounds(self._q, self._q_lo, self._q_hi, self.dt, self._v_max)
-        q_dot = self.solver.solve(
-            kin.primary_task_jacobian(), v1, kin.hand_jacobian(), self._v2, lb=lb, ub=ub
-        )
+        q_dot = self.solver.solve_tasks(kin, [self.com_task], [self.fist_task], lb=lb, ub=ub)
         # 4. integrate into joint targets
         self._q_dot[:] = q_dot
         self._q += q_dot * self.dt
@@ -288,6 +277,6 @@ class BalanceController:
             [
                 self.pid.dump_status(),
                 str(self.comp.status()),
-                self.solver.dump_status() if hasattr(self.solver, "dump_status") else "",
+                self.solver.dump_status(),
             ]
         )

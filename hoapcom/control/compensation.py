@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoapcom.control.zmp import readonly_view as _readonly_view
 from hoapcom.errors import ConfigError
+from hoapcom.geometry import readonly_view as _readonly_view
 
 __all__ = ["ZmpCompensationConfig", "ZmpCompensator"]
 

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoapcom.control.zmp import SupportRegion
-from hoapcom.control.zmp import readonly_view as _readonly_view
 from hoapcom.errors import ConfigError
+from hoapcom.geometry import SupportRegion
+from hoapcom.geometry import readonly_view as _readonly_view
 from hoapcom.robot import GRAVITY
 
 __all__ = [

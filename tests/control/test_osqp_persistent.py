@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from hoapcom.control.osqp_persistent import PersistentOSQP
+from hoapcom.control.redundancy.osqp_persistent import PersistentOSQP
 from tests.control.test_redundancy import AGREE, N, make, random_tasks
 
 pytestmark = [

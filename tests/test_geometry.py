@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hoapcom.control.zmp import (
+from hoapcom.errors import ConfigError, HoapcomError
+from hoapcom.geometry import (
     DEFAULT_MIN_FORCE,
     SupportRegion,
     box_polygon,
@@ -16,7 +17,6 @@ from hoapcom.control.zmp import (
     measured_zmp,
     support_polygon_margin,
 )
-from hoapcom.errors import ConfigError, HoapcomError
 
 # Rectangle 0.10 m x 0.06 m, x in [-0.04, 0.06], y in [-0.03, 0.03]
 RECT = box_polygon([-0.04, -0.03], [0.06, 0.03])
