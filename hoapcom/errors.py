@@ -34,7 +34,15 @@ class ConfigurationError(HoapcomError, ValueError):
 
 
 class ConfigError(HoapcomError, ValueError):
-    """A configuration (dataclass) field is out of its allowed range."""
+    """A configuration (dataclass) field is out of its allowed range.
+
+    ``field`` and ``value`` name the offending field and the value given, when known.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, value: object = None) -> None:
+        super().__init__(message)
+        self.field = field
+        self.value = value
 
 
 class SolverError(HoapcomError, RuntimeError):

@@ -1,174 +1,168 @@
-"""Configuration of the PyBullet world and the punch episode (METHOD.md sections 3.6, 4 and 5).
+"""Configuration of the simulation: the world (``world.*``) and the punch task (``task.*``).
 
-Every value the paper leaves open is a field here with a comment naming its source; the reasons
-for each choice are in ``docs/sim.md``.
+:class:`WorldConfig` is what the physics needs: time steps, the floor, the servos, the ball.
+:class:`TaskConfig` is the episode: its length, the fist's punch reference, the reward, the
+fall and jump rules and the stand after the episode. Every value the paper leaves open is a
+field with its source; the reasons for each choice are in ``docs/sim.md``. Validation, the dict
+form and the field lists come from :mod:`hoapcom.configs`.
+
+Run folders written before the split keep one ``[sim]`` section holding both: :func:`split_sim`
+turns it into the two.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 from hoapcom.sim.errors import SimConfigError
 
+from hoapcom.configs import Config, document, setting
 
-def _check(name: str, value: object, ok: bool, allowed: str) -> None:
-    if not ok or (isinstance(value, float) and not math.isfinite(value)):
-        raise SimConfigError(f"SimConfig.{name} = {value!r} is out of range: must be {allowed}")
+__all__ = ["TaskConfig", "WorldConfig", "check_timing", "split_sim"]
 
 
+@document
 @dataclass(frozen=True)
-class SimConfig:
-    """World, servo, ball and task parameters. Units: SI (m, s, kg, N, rad)."""
+class WorldConfig(Config):
+    """The PyBullet world: steps, floor, servos, ball (SI units: m, s, kg, N, rad)."""
+
+    _error: ClassVar[type[Exception]] = SimConfigError
 
     # -- time ------------------------------------------------------------------------------
-    physics_dt: float = 0.0002  # paper: 0.2 ms physics step
-    # choose (docs/sim.md): METHOD 3 suggests 1 ms; 5 ms (200 Hz) gives the same episodes (hold
-    # 0.0348 vs 0.0358 kg m/s at 1 ms, the constant-velocity table within 0.0005) and brings the
-    # whole pipeline near the bare physics' cost. An integer multiple of physics_dt.
-    control_dt: float = 0.005
-    learning_dt: float = 0.05  # paper: policy acts every 50 ms
-    episode_length: float = 4.5  # choose: ball leaves the fist by ~4.1 s (METHOD.md 5)
-    policy_start: float = 0.5  # paper: the policy acts from t = 0.5 s; before, the CoM is held
-    settle_time: float = 0.3  # choose: standing still before t = 0 so contacts are at rest
+    physics_dt: float = setting(0.0002, gt=0.0, le=0.002, unit="s", doc="physics step (paper)")
+    control_dt: float = setting(
+        0.005,
+        gt=0.0,
+        unit="s",
+        doc="control tick, a multiple of physics_dt (choose: 5 ms gives the 1 ms episodes "
+        "within 0.001 kg m/s at a fifth of the cost, docs/sim.md)",
+    )
+    settle_time: float = setting(
+        0.3, ge=0.0, unit="s", doc="standing still before t = 0 so the contacts are at rest"
+    )
     # -- floor contact (spring-damper; choose, docs/sim.md) ----------------------------------
-    floor_stiffness: float = 3.0e4  # N/m per contact point: 0.3 mm static sink at 8 points
-    floor_damping: float = 300.0  # N s/m per contact point: about critical for 7 kg on 8 points
-    floor_friction: float = 1.0  # choose: rubber soles on a mat, no slip under the punch
+    floor_stiffness: float = setting(
+        3.0e4, gt=0.0, unit="N/m", doc="per contact point: 0.3 mm static sink at 8 points"
+    )
+    floor_damping: float = setting(
+        300.0, gt=0.0, unit="N s/m", doc="per contact point: about critical for 7 kg on 8 points"
+    )
+    floor_friction: float = setting(
+        1.0, gt=0.0, doc="friction coefficient: rubber soles on a mat, no slip under the punch"
+    )
     # -- servos (HOAP-2 position servos; effort/velocity limits from the data sheet) ----------
-    servo: str = "pd_torque"  # "pd_torque" (PD at every physics step) or "position" (PyBullet
-    #                           POSITION_CONTROL motors): same tracking, 3x slower (docs/sim.md)
-    solver_iterations: int = 50  # PyBullet numSolverIterations (its default); choose by bench
-    servo_position_gain: float = 0.3  # PyBullet positionGain (Kp * dt of its velocity motor)
-    servo_velocity_gain: float = 1.0  # PyBullet velocityGain
-    pd_kp: float = 300.0  # N m/rad, servo stiffness, every joint (choose: 3 mrad error at 1 N m)
-    pd_damping_ratio: float = 0.7  # choose: kd_i = 2 zeta sqrt(kp I_i), I_i the joint's inertia
-    # -- ball (METHOD.md 4: 0.1 kg soft sphere; contact constants calibrated, docs/sim.md) -----
-    ball_mass: float = 0.1  # paper: 0.1 kg
-    ball_radius: float = 0.04  # choose: a small soft ball
-    ball_stiffness: float = 1.0e4  # N/m: calibrated so the hold baseline gives ~0.037 kg m/s
-    ball_damping: float = 0.1  # N s/m: calibrated with the stiffness (restitution)
-    ball_gap: float = 0.0005  # m between fist tip and ball surface at t = 0: hit at peak speed
-    ball_gravity_compensation: bool = True  # choose: the ball floats (see docs/sim.md)
-    # -- task (METHOD.md 5) -----------------------------------------------------------------
-    punch_start: float = 3.5  # paper
-    punch_amplitude: float = -0.03  # m, paper's p
-    punch_offset: float = 0.21  # m, paper's q (fist x in the torso frame)
-    punch_frequency: float = 1.5  # Hz, paper's f
-    reward_time_offset: float = 2.5  # paper: r = (t - 2.5) |v_ball|
-    jump_penalty: float = -5.0  # paper: both feet off the ground
-    fall_margin: float = 0.03  # choose: fall = CoM ground projection this far outside the polygon
-    fall_height_drop: float = 0.08  # choose: or the CoM this much below its initial height
-    # Not in the paper (0 = off): a sole tilting more than this [deg] also counts as a fall (the
-    # foot rolls on an edge, the flat-foot balance model no longer holds); docs/reproduction.md
-    max_foot_tilt_deg: float = 0.0
-    # Not in the paper (0 = off): after episode_length the robot stands this long [s] with the
-    # CoM brought back to its start (the policy's hold) and the fist still; a fall or jump there
-    # is the episode's fall, its penalty replacing the last step's reward (docs/sim.md)
-    recovery_time: float = 0.0
-    seed: int = 0  # seeds nothing in the deterministic sim; recorded for the run
+    servo: str = setting(
+        "pd_torque",
+        choices=("position", "pd_torque"),
+        doc="pd_torque: a PD at every physics step; position: PyBullet's POSITION_CONTROL "
+        "motors (the same tracking, 3x slower)",
+    )
+    solver_iterations: int = setting(
+        50, ge=1, le=1000, doc="PyBullet numSolverIterations (its default)"
+    )
+    servo_position_gain: float = setting(
+        0.3, gt=0.0, doc="position servos: PyBullet positionGain (Kp dt of its velocity motor)"
+    )
+    servo_velocity_gain: float = setting(1.0, gt=0.0, doc="position servos: velocityGain")
+    pd_kp: float = setting(
+        300.0, gt=0.0, unit="N m/rad", doc="servo stiffness, every joint (3 mrad at 1 N m)"
+    )
+    pd_damping_ratio: float = setting(
+        0.7, ge=0.0, doc="kd_i = 2 zeta sqrt(kp I_i), I_i the joint's inertia"
+    )
+    # -- ball (docs/method.md 4: a 0.1 kg soft sphere; contact calibrated, docs/sim.md) --------
+    ball_mass: float = setting(0.1, gt=0.0, unit="kg", doc="ball mass (paper: 0.1 kg)")
+    ball_radius: float = setting(0.04, gt=0.0, unit="m", doc="a small soft ball (choose)")
+    ball_stiffness: float = setting(
+        1.0e4, gt=0.0, unit="N/m", doc="calibrated: the hold baseline gives ~0.037 kg m/s"
+    )
+    ball_damping: float = setting(
+        0.1, ge=0.0, unit="N s/m", doc="calibrated with the stiffness (restitution)"
+    )
+    ball_gap: float = setting(
+        0.0005, ge=0.0, unit="m", doc="fist tip to ball surface at t = 0: the hit at peak speed"
+    )
+    ball_gravity_compensation: bool = setting(True, doc="the ball floats (choose, docs/sim.md)")
 
-    def __post_init__(self) -> None:
-        pos = "a positive finite number"
-        for name in (
-            "physics_dt",
-            "control_dt",
-            "learning_dt",
-            "episode_length",
-            "floor_stiffness",
-            "floor_damping",
-            "floor_friction",
-            "servo_position_gain",
-            "servo_velocity_gain",
-            "pd_kp",
-            "ball_mass",
-            "ball_radius",
-            "ball_stiffness",
-            "punch_frequency",
-            "fall_margin",
-            "fall_height_drop",
-        ):
-            v = getattr(self, name)
-            _check(name, v, isinstance(v, (int, float)) and v > 0, pos)
-        _check(
-            "solver_iterations",
-            self.solver_iterations,
-            isinstance(self.solver_iterations, int) and 1 <= self.solver_iterations <= 1000,
-            "an integer in [1, 1000]",
-        )
-        _check(
-            "max_foot_tilt_deg",
-            self.max_foot_tilt_deg,
-            isinstance(self.max_foot_tilt_deg, (int, float)) and 0 <= self.max_foot_tilt_deg < 90,
-            "a number of degrees in [0, 90) (0 = off)",
-        )
-        _check(
-            "recovery_time",
-            self.recovery_time,
-            isinstance(self.recovery_time, (int, float))
-            and not isinstance(self.recovery_time, bool)
-            and 0 <= self.recovery_time <= 10.0,
-            "a number of seconds in [0, 10] (0 = off)",
-        )
-        for name in ("pd_damping_ratio", "ball_damping", "ball_gap", "settle_time", "policy_start"):
-            v = getattr(self, name)
-            _check(name, v, isinstance(v, (int, float)) and v >= 0, "a finite number >= 0")
+    def _validate(self) -> None:
         ratio = self.control_dt / self.physics_dt
-        _check(
-            "control_dt",
-            self.control_dt,
-            abs(ratio - round(ratio)) < 1e-9 and ratio >= 1,
-            f"an integer multiple of physics_dt = {self.physics_dt}",
-        )
-        lr = self.learning_dt / self.control_dt
-        _check(
-            "learning_dt",
-            self.learning_dt,
-            abs(lr - round(lr)) < 1e-9 and lr >= 1,
-            f"an integer multiple of control_dt = {self.control_dt}",
-        )
-        _check("physics_dt", self.physics_dt, self.physics_dt <= 0.002, "<= 2 ms")
-        _check(
-            "servo",
-            self.servo,
-            self.servo in ("position", "pd_torque"),
-            "'position' or 'pd_torque'",
-        )
-        _check(
-            "episode_length",
-            self.episode_length,
-            self.episode_length > self.punch_start and self.episode_length <= 30.0,
-            f"> punch_start ({self.punch_start}) and <= 30 s",
-        )
-        _check(
-            "policy_start",
-            self.policy_start,
-            self.policy_start < self.punch_start,
-            f"< punch_start ({self.punch_start})",
-        )
-        _check(
-            "punch_offset",
-            self.punch_offset,
-            0.0 < self.punch_offset < 0.3,
-            "in (0, 0.3) m (the fist's reach is 0.215 m in the torso frame)",
-        )
-        _check(
-            "punch_amplitude",
-            self.punch_amplitude,
-            abs(self.punch_amplitude) < 0.1,
-            "in (-0.1, 0.1) m",
-        )
+        if not (abs(ratio - round(ratio)) < 1e-9 and ratio >= 1):
+            self._fail(
+                "control_dt",
+                self.control_dt,
+                f"an integer multiple of physics_dt = {self.physics_dt}",
+            )
 
     @property
     def substeps(self) -> int:
         """Physics steps per control tick."""
         return int(round(self.control_dt / self.physics_dt))
 
-    @property
-    def ticks_per_action(self) -> int:
-        """Control ticks per learning step."""
-        return int(round(self.learning_dt / self.control_dt))
+
+@document
+@dataclass(frozen=True)
+class TaskConfig(Config):
+    """The punch episode: timing, fist reference, reward, fall rules, the stand after it."""
+
+    _error: ClassVar[type[Exception]] = SimConfigError
+
+    learning_dt: float = setting(
+        0.05, gt=0.0, unit="s", doc="the policy acts every 50 ms (paper); a multiple of control_dt"
+    )
+    episode_length: float = setting(
+        4.5, gt=0.0, le=30.0, unit="s", doc="the ball leaves the fist by ~4.1 s (choose)"
+    )
+    policy_start: float = setting(
+        0.5, ge=0.0, unit="s", doc="the policy acts from 0.5 s; before, the CoM is held (paper)"
+    )
+    punch_start: float = setting(3.5, gt=0.0, unit="s", doc="start of the punch (paper)")
+    punch_amplitude: float = setting(
+        -0.03, gt=-0.1, lt=0.1, unit="m", doc="the paper's p (fist x reference)"
+    )
+    punch_offset: float = setting(
+        0.21,
+        gt=0.0,
+        lt=0.3,
+        unit="m",
+        doc="the paper's q: fist x in the torso frame (reach: 0.215 m)",
+    )
+    punch_frequency: float = setting(1.5, gt=0.0, unit="Hz", doc="the paper's f")
+    reward_time_offset: float = setting(2.5, unit="s", doc="r = (t - 2.5) |v_ball| (paper)")
+    jump_penalty: float = setting(-5.0, doc="reward when both feet leave the ground (paper)")
+    fall_margin: float = setting(
+        0.03,
+        gt=0.0,
+        unit="m",
+        doc="a fall: the CoM's ground projection this far outside the polygon (choose)",
+    )
+    fall_height_drop: float = setting(
+        0.08, gt=0.0, unit="m", doc="or the CoM this much below its initial height (choose)"
+    )
+    max_foot_tilt_deg: float = setting(
+        0.0,
+        ge=0.0,
+        lt=90.0,
+        unit="deg",
+        doc="not in the paper (0 = off): a sole tilting more than this is a fall",
+    )
+    recovery_time: float = setting(
+        0.0,
+        ge=0.0,
+        le=10.0,
+        unit="s",
+        doc="not in the paper (0 = off): the robot stands this long after the episode, a fall "
+        "there the episode's fall",
+    )
+    seed: int = setting(0, doc="seeds nothing in the deterministic sim; recorded for the run")
+
+    def _validate(self) -> None:
+        if not self.episode_length > self.punch_start:
+            self._fail("episode_length", self.episode_length, f"> punch_start ({self.punch_start})")
+        if not self.policy_start < self.punch_start:
+            self._fail("policy_start", self.policy_start, f"< punch_start ({self.punch_start})")
 
     @property
     def n_actions(self) -> int:
@@ -176,7 +170,7 @@ class SimConfig:
         return int(round((self.episode_length - self.policy_start) / self.learning_dt))
 
     def fist_reference(self, t: float) -> float:
-        """Right-fist x reference [m] in the torso frame at time ``t`` [s] (METHOD.md 5)."""
+        """Right-fist x reference [m] in the torso frame at time ``t`` [s] (docs/method.md 5)."""
         if t < self.punch_start:
             return self.punch_offset
         w = 2.0 * math.pi * self.punch_frequency
@@ -189,16 +183,34 @@ class SimConfig:
         w = 2.0 * math.pi * self.punch_frequency
         return self.punch_amplitude * w * math.cos(w * (t - self.punch_start))
 
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SimConfig:
-        """Build from a mapping; unknown keys raise :class:`SimConfigError` listing valid ones."""
-        valid = {f.name for f in fields(cls)}
-        unknown = set(d) - valid
-        if unknown:
-            raise SimConfigError(
-                f"unknown SimConfig field(s) {sorted(unknown)}; valid fields: {sorted(valid)}"
-            )
-        return cls(**d)
+def check_timing(world: WorldConfig, task: TaskConfig) -> int:
+    """Control ticks per learning step; SimConfigError unless learning_dt is a multiple of
+    control_dt."""
+    lr = task.learning_dt / world.control_dt
+    if not (abs(lr - round(lr)) < 1e-9 and lr >= 1):
+        raise SimConfigError(
+            f"TaskConfig.learning_dt = {task.learning_dt!r} is out of range: allowed is an "
+            f"integer multiple of WorldConfig.control_dt = {world.control_dt}",
+            field="learning_dt",
+            value=task.learning_dt,
+        )
+    return int(round(lr))
+
+
+_WORLD = {f.name for f in fields(WorldConfig)}
+_TASK = {f.name for f in fields(TaskConfig)}
+
+
+def split_sim(d: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A ``[sim]`` section of an older run folder as its (world, task) parts; unknown keys are
+    a SimConfigError that lists the valid ones."""
+    unknown = sorted(set(d) - _WORLD - _TASK)
+    if unknown:
+        raise SimConfigError(
+            f"unknown field(s) {unknown} in [sim]; valid fields are {sorted(_WORLD | _TASK)} "
+            "(now in [world] and [task])",
+            field=unknown[0],
+            value=d[unknown[0]],
+        )
+    return {k: v for k, v in d.items() if k in _WORLD}, {k: v for k, v in d.items() if k in _TASK}

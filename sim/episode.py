@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pybullet as pb
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing
 from hoapcom.sim.errors import PolicyError
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.world import World
@@ -82,17 +82,22 @@ class PunchEnv:
 
     def __init__(
         self,
-        config: SimConfig | None = None,
+        task: TaskConfig | None = None,
         balance: BalanceConfig | None = None,
+        world: WorldConfig | None = None,
         gui: bool = False,
         monitor_every: int = 2,
         disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
-        self.config = cfg = config or SimConfig()
+        """The task (default the paper's), the balance controller's gains, the world."""
+        self.task = task or TaskConfig()
+        self.world_config = world or WorldConfig()
+        self.ticks_per_action = check_timing(self.world_config, self.task)
+        self.control_dt = self.world_config.control_dt
         self.balance_config = balance or BalanceConfig()
-        self.world = World(cfg, gui=gui)
+        self.world = World(self.world_config, gui=gui)
         self.robot = self.world.robot
-        self.controller = BalanceController(self.robot, cfg.control_dt, self.balance_config)
+        self.controller = BalanceController(self.robot, self.control_dt, self.balance_config)
         self.monitor_every = int(monitor_every)
         # called before every control tick with (t, world): pushes, perturbations, tests
         self.disturbance = disturbance
@@ -129,7 +134,7 @@ class PunchEnv:
             self._begin()
             self.outcome = Outcome()
             self._wall0 = time.perf_counter()
-            n_hold = int(round(self.config.policy_start / self.config.control_dt))
+            n_hold = int(round(self.task.policy_start / self.control_dt))
             for _ in range(n_hold):
                 self._tick(None)
                 if self.done_reason is not None:
@@ -176,7 +181,7 @@ class PunchEnv:
 
     def _tick(self, v_ref_x: float | None) -> None:
         """One control tick: controller, servos, physics, monitoring."""
-        cfg = self.config
+        cfg = self.task
         w, ctl, out = self.world, self.controller, self.outcome
         t = self.t
         if t < cfg.episode_length:
@@ -187,9 +192,9 @@ class PunchEnv:
         w.set_targets(step.q_target, step.q_dot)
         if self.disturbance is not None:
             self.disturbance(t, w)
-        w.hold_or_release_ball(t)
+        w.hold_or_release_ball(t, cfg.punch_start)
         w.step()
-        self.t = t + cfg.control_dt
+        self.t = t + self.control_dt
         self.done_reason = None
         # contacts every tick: jump detection and the ZMP margin
         cps = pb.getContactPoints(w.body, w.floor, physicsClientId=w.client)
@@ -222,7 +227,7 @@ class PunchEnv:
 
     def _monitor(self) -> None:
         """Measured CoM (fall), sole tilt and slip, ball: every ``monitor_every`` ticks."""
-        cfg = self.config
+        cfg = self.task
         w, out = self.world, self.outcome
         s = w.sense(contacts=False)  # the tick already read the soles
         kin = w.kin.update(s.q, s.base_position, s.base_quaternion)
@@ -258,8 +263,8 @@ class PunchEnv:
             action = float(action)
             if not math.isfinite(action):
                 raise PolicyError(f"non-finite action {action!r} at t = {self.t:.3f} s")
-        cfg = self.config
-        for _ in range(cfg.ticks_per_action):
+        cfg = self.task
+        for _ in range(self.ticks_per_action):
             self._tick(action)
             if self.done_reason is not None:
                 break
@@ -282,7 +287,7 @@ class PunchEnv:
         if done:
             self.done = True
             out.ball_speed = speed
-            out.momentum = cfg.ball_mass * speed
+            out.momentum = self.world_config.ball_mass * speed
             out.sim_seconds = self.t
             out.wall_seconds = time.perf_counter() - self._wall0
             out.solver_fallbacks = self.controller.solver.fallback_count - self._fallback0
@@ -296,7 +301,7 @@ class PunchEnv:
         balance QP without a solution here (a sole rolled far onto its edge) is a fall too: the
         stack can no longer hold the robot. In the episode itself such a failure still raises.
         """
-        cfg = self.config
+        cfg = self.task
         end = cfg.episode_length + cfg.recovery_time - 1e-9
         while self.t < end:
             try:

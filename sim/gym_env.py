@@ -8,10 +8,11 @@
   t starts at ``policy_start`` (0.5 s) and reaches ``episode_length`` (4.5 s), the extra tick
   of headroom covering the float rounding of the simulated clock.
 - action: ``Box((1,), float64)``, the target CoM x velocity [m/s] in
-  ``[-action_bound, action_bound]`` (default 0.3 m/s). Actions outside are clipped to the box;
-  a non-finite action raises :class:`hoapcom.sim.errors.PolicyError`. The box is in physical units,
-  not normalised to [-1, 1]: wrap with ``gymnasium.wrappers.RescaleAction`` if a learner wants
-  that. Gymnasium cannot express PunchEnv's "hold" (``None``) action; 0 m/s is not hold.
+  ``[-action_bound, action_bound]`` (default 0.3 m/s); with ``normalize_actions=True`` the box
+  is ``[-1, 1]`` (Stable-Baselines3's convention) and ``a`` means ``a * action_bound`` m/s.
+  Actions outside are clipped to the box; a non-finite action raises
+  :class:`hoapcom.sim.errors.PolicyError`. Gymnasium cannot express PunchEnv's "hold"
+  (``None``) action; 0 m/s is not hold.
 - one step = one learning period (50 ms), 80 steps per default episode.
 - reward: eq. 26 exactly as PunchEnv gives it, ``(t - 2.5) |v_ball|``, and ``-5`` (and the
   end) when both feet leave the ground or the robot falls.
@@ -26,8 +27,13 @@
   ``self.np_random`` (Gymnasium's contract); no option is read, an unknown key raises.
 - ``render_mode``: None or ``"rgb_array"`` (:func:`hoapcom.sim.render.render_rgb`, headless).
 
-Register it with :func:`register` (``hoapcom.sim`` does on import when gymnasium is installed), then
-``gymnasium.make("hoapcom/Punch-v0", config=SimConfig(...))``.
+``import hoapcom.sim`` registers it when gymnasium is installed (nothing else registers at
+import time), then::
+
+    import gymnasium as gym
+    import hoapcom.sim  # registers "hoapcom/Punch-v0"
+
+    env = gym.make("hoapcom/Punch-v0", task=TaskConfig(recovery_time=1.0), normalize_actions=True)
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig, WorldConfig
 from hoapcom.sim.errors import PolicyError
 
 if TYPE_CHECKING:
@@ -56,19 +62,22 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
     """Gymnasium view of :class:`hoapcom.sim.episode.PunchEnv` (the module docstring gives the
     spaces).
 
-    ``config``/``balance`` configure the world and controller (defaults: the paper's values);
-    ``action_bound`` [m/s] is the half-width of the action box; ``render_width``,
-    ``render_height`` [px] and ``camera`` set the ``rgb_array`` frames.
+    ``task``/``balance``/``world`` configure the episode, the controller and the world
+    (defaults: the paper's values); ``action_bound`` [m/s] is the largest target velocity;
+    ``normalize_actions`` makes the action box [-1, 1]; ``render_width``, ``render_height``
+    [px] and ``camera`` set the ``rgb_array`` frames.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # one frame per 50 ms step
 
     def __init__(
         self,
-        config: SimConfig | None = None,
+        task: TaskConfig | None = None,
         balance: BalanceConfig | None = None,
+        world: WorldConfig | None = None,
         render_mode: str | None = None,
         action_bound: float = 0.3,
+        normalize_actions: bool = False,
         render_width: int = 320,
         render_height: int = 320,
         camera: Camera | None = None,
@@ -83,16 +92,17 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         from hoapcom.sim.episode import PunchEnv  # PyBullet and the controller: only when built
 
-        self.config = cfg = config or SimConfig()
+        self.task = task or TaskConfig()
         self.render_mode = render_mode
         self.render_size = (int(render_width), int(render_height))
         self.camera = camera
-        self._env: PunchEnv | None = PunchEnv(cfg, balance)
+        self._env: PunchEnv | None = PunchEnv(self.task, balance, world)
         self.action_bound = float(action_bound)
-        self.action_space = spaces.Box(
-            -self.action_bound, self.action_bound, shape=(1,), dtype=np.float64
-        )
-        t_max = cfg.episode_length + cfg.control_dt
+        self.normalize_actions = bool(normalize_actions)
+        self._scale = self.action_bound if self.normalize_actions else 1.0
+        box = 1.0 if self.normalize_actions else self.action_bound
+        self.action_space = spaces.Box(-box, box, shape=(1,), dtype=np.float64)
+        t_max = self.task.episode_length + self._env.control_dt
         self.observation_space = spaces.Box(
             low=np.array([-COM_X_BOUND, 0.0]),
             high=np.array([COM_X_BOUND, t_max]),
@@ -114,7 +124,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
         if options:
             raise ValueError(
                 f"PunchGymEnv.reset reads no options, got {sorted(options)}; configure the task "
-                "with PunchGymEnv(config=SimConfig(...))"
+                "with PunchGymEnv(task=TaskConfig(...))"
             )
         obs = self.punch_env.reset(seed)
         return obs.astype(np.float64, copy=True), {"t": float(obs[1]), "reason": None}
@@ -128,7 +138,8 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         v = float(a.reshape(()))
         if math.isfinite(v):
-            v = min(max(v, -self.action_bound), self.action_bound)
+            box = float(self.action_space.high[0])
+            v = min(max(v, -box), box) * self._scale
         # a NaN or inf goes through: PunchEnv raises PolicyError naming the time
         obs, reward, done, info = self.punch_env.step(v)
         reason = info["reason"] if info["reason"] is not None else ("end" if done else None)

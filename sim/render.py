@@ -208,7 +208,7 @@ def snapshot_strip(
     order = sorted(range(len(times)), key=lambda i: times[i])
     frames: list[np.ndarray | None] = [None] * len(times)
     shown = [math.nan] * len(times)
-    half_tick = 0.5 * env.config.control_dt
+    half_tick = 0.5 * env.control_dt
     nxt = 0  # index into ``order`` of the next frame to take
 
     def take_due(t_now: float) -> None:

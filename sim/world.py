@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import pybullet as pb
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import WorldConfig
 
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot, load_hoap2
@@ -50,9 +50,9 @@ class World:
     """PyBullet world: the robot on a spring-damper floor, a ball floating before its fist."""
 
     def __init__(
-        self, config: SimConfig | None = None, robot: Robot | None = None, gui: bool = False
+        self, config: WorldConfig | None = None, robot: Robot | None = None, gui: bool = False
     ) -> None:
-        self.config = cfg = config or SimConfig()
+        self.config = cfg = config or WorldConfig()
         self.robot = robot or load_hoap2()
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         c = self.client
@@ -223,7 +223,7 @@ class World:
             )
 
     # -- episode interface ----------------------------------------------------------------------
-    def hold_or_release_ball(self, t: float) -> bool:
+    def hold_or_release_ball(self, t: float, punch_start: float) -> bool:
         """Release the ball (make it collide with fist and forearm) once ``t >= punch_start``, the
         fist tip is behind the ball's surface and no striker shape overlaps the ball; returns
         whether it is released.
@@ -236,7 +236,7 @@ class World:
         """
         if self.ball_released:
             return True
-        if t < self.config.punch_start:
+        if t < punch_start:
             return False
         c = self.client
         fist_x = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)[4][0]

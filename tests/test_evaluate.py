@@ -13,7 +13,7 @@ import pytest
 from hoapcom.app.evaluate import format_outcome, main
 from hoapcom.app.run_folder import SUMMARY_KEYS
 
-SHORT = ["sim.punch_start=1.0", "sim.episode_length=1.6", "sim.reward_time_offset=0.5"]
+SHORT = ["task.punch_start=1.0", "task.episode_length=1.6", "task.reward_time_offset=0.5"]
 
 
 def _args(*extra: str) -> list[str]:
@@ -34,7 +34,7 @@ def test_hold_writes_summary_with_the_required_keys(tmp_path: Path, capsys: Any)
     assert s["zmp_margin_min"] > 0.0 and s["foot_tilt_max_deg"] < 1.0
     assert s["foot_slip_max_m"] < 1e-3
     assert s["sim_seconds"] == pytest.approx(1.6) and s["wall_seconds"] > 0.0
-    assert s["policy"] == "hold" and s["config"]["sim"]["episode_length"] == 1.6
+    assert s["policy"] == "hold" and s["config"]["task"]["episode_length"] == 1.6
     assert len(s["trajectory"]["t"]) == 22 and set(s["trajectory"]["action"]) == {None}
     printed = capsys.readouterr().out
     assert "ball momentum" in printed and f"{s['momentum']:.4f}" in printed

@@ -12,17 +12,17 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
-from hoapcom.sim.config import SimConfig  # noqa: E402
+from hoapcom.sim.config import TaskConfig  # noqa: E402
 from hoapcom.sim.errors import PolicyError  # noqa: E402
 from hoapcom.sim.gym_env import ENV_ID, PunchGymEnv, register  # noqa: E402
 
-CFG = SimConfig(episode_length=3.6)
+CFG = TaskConfig(episode_length=3.6)
 
 
 @pytest.fixture(scope="module")
 def env() -> PunchGymEnv:
     register()
-    e = gym.make(ENV_ID, config=CFG).unwrapped
+    e = gym.make(ENV_ID, task=CFG).unwrapped
     yield e
     e.close()
 

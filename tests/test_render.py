@@ -6,7 +6,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pybullet as pb
 import pytest
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.policies import HoldPolicy
 from hoapcom.sim.render import (
@@ -23,7 +23,7 @@ W, H = 160, 120
 
 @pytest.fixture(scope="module")
 def env() -> PunchEnv:
-    e = PunchEnv(SimConfig(episode_length=3.6))
+    e = PunchEnv(TaskConfig(episode_length=3.6))
     yield e
     e.close()
 

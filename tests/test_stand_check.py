@@ -51,11 +51,11 @@ def test_a_line_per_seed_with_the_episode_unchanged(tmp_path: Path) -> None:
     assert row["seed"] == 0 and row["episode"] == ckpt.episode and row["recovery_time"] == 0.5
     assert row["momentum"] == plain.momentum  # the stand comes after the ball speed is read
     assert row["com_x_end_m"] == x_end
-    v = (x_end - transitions[-1].com_x) / ckpt.config.sim.learning_dt
+    v = (x_end - transitions[-1].com_x) / ckpt.config.task.learning_dt
     assert row["com_vx_end_m_s"] == pytest.approx(v)
     assert row["capture_point_end_m"] == pytest.approx(x_end + v / math.sqrt(9.81 / env.com0[2]))
     assert row["stands"] and not row["fell_in_recovery"] and not row["fell_in_episode"]
-    assert row["end_seconds"] == pytest.approx(ckpt.config.sim.episode_length + 0.5)
+    assert row["end_seconds"] == pytest.approx(ckpt.config.task.episode_length + 0.5)
     assert row["capture_point_end_m"] < row["toe_edge_m"]
 
 

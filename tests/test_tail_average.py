@@ -76,7 +76,7 @@ def test_the_average_is_the_mean_theta_with_the_final_rest() -> None:
 def test_the_config_field_is_checked() -> None:
     assert RunConfig.from_dict({"run": {"average_tail": 1}}).average_tail == 1.0
     for bad in (-0.1, 1.5, float("nan"), True, "half"):
-        with pytest.raises(RunConfigError, match=r"\[run\] average_tail = .* a number in \[0, 1\]"):
+        with pytest.raises(RunConfigError, match=r"RunConfig\.average_tail = .* >= 0 and <= 1"):
             RunConfig.from_dict({"run": {"average_tail": bad}})
 
 

@@ -34,9 +34,9 @@ from .test_run_folder import FIRST_EVAL_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 SHORT = [
-    "sim.punch_start=1.0",
-    "sim.episode_length=1.6",
-    "sim.reward_time_offset=0.5",
+    "task.punch_start=1.0",
+    "task.episode_length=1.6",
+    "task.reward_time_offset=0.5",
     "run.snapshot_times=[]",
     "run.checkpoint_every=2",
 ]
@@ -293,7 +293,7 @@ def test_unknown_config_field_is_a_clear_error(tmp_path: Path, capsys: Any) -> N
 
 def test_out_of_range_value_is_a_clear_error(tmp_path: Path, capsys: Any) -> None:
     code, err = _main_err(_cli_args(tmp_path / "x", "--set", "learner.beta=1.5"), capsys)
-    assert code == 2 and "LearnerConfig.beta = 1.5" in err and "0 <= beta < 1" in err
+    assert code == 2 and "LearnerConfig.beta = 1.5" in err and ">= 0 and < 1" in err
     code, err = _main_err(_cli_args(tmp_path / "x", "--episodes", "0"), capsys)
     assert code == 2 and "episodes = 0" in err
     code, err = _main_err(_cli_args(tmp_path / "x", "--workers", "0"), capsys)

@@ -28,8 +28,8 @@ POP = 4
 GENS = 2
 EPISODIC = [
     *SHORT,
-    "sim.recovery_time=0.5",
-    "sim.max_foot_tilt_deg=2.0",
+    "task.recovery_time=0.5",
+    "task.max_foot_tilt_deg=2.0",
     f"learner.population={POP}",
     "learner.n_basis_t=20",
     f"run.episodes={POP * GENS}",
@@ -120,7 +120,7 @@ class _Interrupting(PunchEnv):
 
 
 def _interrupting_env(config: RunConfig) -> PunchEnv:
-    return _Interrupting(config.sim, config.balance)
+    return _Interrupting(config.task, config.balance, config.world)
 
 
 def test_interrupted_in_a_generation_then_resumed_gives_the_same_bits(
@@ -266,8 +266,8 @@ def test_presets() -> None:
     assert train.preset_config("paper") == RunConfig()  # the paper's protocol: the defaults
     cma, pgpe = train.preset_config("cmaes"), train.preset_config("pgpe")
     assert cma.learner.kind == "cmaes" and pgpe.learner.kind == "pgpe"
-    assert cma.to_dict()["sim"] == pgpe.to_dict()["sim"]  # the same rule ...
-    assert cma.sim.recovery_time == 1.0 and cma.sim.max_foot_tilt_deg == 2.0
+    assert cma.sim_dict() == pgpe.sim_dict()  # the same rule ...
+    assert cma.task.recovery_time == 1.0 and cma.task.max_foot_tilt_deg == 2.0
     assert cma.run_dict() == pgpe.run_dict()  # ... budget and seeds
     differ = {k for k, v in cma.learner.to_dict().items() if pgpe.learner.to_dict()[k] != v}
     assert differ == {"kind", "cmaes_covariance"}  # ... and basis

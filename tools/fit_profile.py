@@ -89,8 +89,8 @@ def label(t: float) -> float:
 def box_states() -> tuple[np.ndarray, np.ndarray]:
     """The decision times x an even CoM-x grid (4 points per basis centre) over the box."""
     c = cfg.learner
-    n_steps = round(cfg.sim.episode_length / cfg.sim.learning_dt)
-    ts = np.arange(n_steps) * cfg.sim.learning_dt
+    n_steps = round(cfg.task.episode_length / cfg.task.learning_dt)
+    ts = np.arange(n_steps) * cfg.task.learning_dt
     xs = np.linspace(c.x_low, c.x_high, 4 * c.n_basis_x)
     grid = np.array([(x, t) for x in xs for t in ts])
     return grid, np.array([label(t) for _, t in grid])

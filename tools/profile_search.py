@@ -42,7 +42,7 @@ class NoisyPolicy:
 ap = argparse.ArgumentParser(prog="python tools/profile_search.py")
 ap.add_argument("out", help="JSON-lines file to append to")
 ap.add_argument("specs", nargs="+", metavar="SPEC", help="hoapcom.sim.policies.parse_policy specs")
-add_config_arguments(ap, "TOML for the sim / balance settings", "sim.ball_stiffness=2e4")
+add_config_arguments(ap, "TOML for the sim / balance settings", "world.ball_stiffness=2e4")
 ap.add_argument(
     "--noise",
     type=float,
@@ -64,7 +64,7 @@ if args.repeats < 1:
     ap.error(f"--repeats {args.repeats}: give at least 1 episode per profile")
 out_path, specs, overrides = args.out, args.specs, args.overrides
 cfg = load_run_config(args.config, overrides)
-env = PunchEnv(cfg.sim, cfg.balance)
+env = PunchEnv(cfg.task, cfg.balance, cfg.world)
 with open(out_path, "a") as f:
     runs = [
         (spec, k) for spec in specs for k in range(args.repeats if args.noise is not None else 1)

@@ -1,5 +1,5 @@
 """Does a trained policy leave the robot standing? Play each seed's final checkpoint with the
-recovery stand after the episode (``sim.recovery_time``) and write one JSON line per seed.
+recovery stand after the episode (``task.recovery_time``) and write one JSON line per seed.
 
 Usage: python tools/stand_check.py OUT.jsonl RUN [RUN ...] [--recovery SECONDS]
        [--checkpoint best.npz] [--set ...]
@@ -7,7 +7,7 @@ Usage: python tools/stand_check.py OUT.jsonl RUN [RUN ...] [--recovery SECONDS]
 The paper's episode ends at ``sim.episode_length`` (4.5 s), about 0.7 s after the hit; a policy
 can end it with the CoM thrown past the toe edge and get no fall. Here each
 ``RUN/seed_N/checkpoint.npz`` is played deterministically under its run's own configuration
-plus ``sim.recovery_time`` (default 1 s: the CoM brought back to its start, the fist still) and
+plus ``task.recovery_time`` (default 1 s: the CoM brought back to its start, the fist still) and
 the line records whether the robot fell in that stand, with the episode's momentum (which the
 stand does not change) and the linear-inverted-pendulum capture point ``x + v / omega`` of the
 CoM at the end of the episode (``omega = sqrt(g / z_com)``, v from the last 50 ms): past the toe
@@ -46,7 +46,7 @@ ap.add_argument(
     "best.npz (the best standing evaluation) or averaged.npz (the tail-averaged policy)",
 )
 ap.add_argument("--recovery", type=float, default=1.0, metavar="SECONDS", help="default 1")
-add_config_arguments(ap, "TOML applied on top of each run's configuration", "sim.fall_margin=0.02")
+add_config_arguments(ap, "TOML applied on top of each run's configuration", "task.fall_margin=0.02")
 args = ap.parse_args()
 if not (math.isfinite(args.recovery) and args.recovery > 0):
     ap.error(f"--recovery {args.recovery}: give a positive number of seconds")
@@ -64,7 +64,7 @@ for run in args.runs:
         )
     jobs += [(run, p) for p in paths]
 BAD_INPUT: tuple[type[Exception], ...] = (*USER_ERRORS, CheckpointError)
-overrides = [*args.overrides, f"sim.recovery_time={args.recovery}"]
+overrides = [*args.overrides, f"task.recovery_time={args.recovery}"]
 for run, path in jobs:
     try:
         ckpt = read_seed_checkpoint(path)
@@ -81,7 +81,7 @@ for run, path in jobs:
         env.close()
     # the linear-inverted-pendulum capture point at the end of the episode, from its last 50 ms
     # (NaN, written as null, if the robot fell inside the episode)
-    v_end = (out.com_x_end - transitions[-1].com_x) / config.sim.learning_dt
+    v_end = (out.com_x_end - transitions[-1].com_x) / config.task.learning_dt
     capture = capture_point(out.com_x_end, v_end, z_com)
     row = {
         "run": str(run),
@@ -99,7 +99,7 @@ for run, path in jobs:
         "capture_point_end_m": capture,
         "toe_edge_m": toe,
         "foot_tilt_max_deg": out.foot_tilt_max_deg,
-        "max_foot_tilt_deg_rule": config.sim.max_foot_tilt_deg,
+        "max_foot_tilt_deg_rule": config.task.max_foot_tilt_deg,
         "overrides": args.overrides,
         "wall_seconds": time.perf_counter() - t0,
     }

@@ -122,7 +122,7 @@ def _save(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
     path = seed_dir(out, seed) / "final_eval.json"
-    return read_play_record(path, episode, config.sim.to_dict()) is not None
+    return read_play_record(path, episode, config.sim_dict()) is not None
 
 
 def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
@@ -217,7 +217,7 @@ def train_actor_critic_seed(
                     "outcome": o,
                     "trajectory": traj,
                     "state_x_range_m": list(config.state_x_range_m),
-                    "sim": config.sim.to_dict(),
+                    "sim": config.sim_dict(),
                 }
                 write_json_atomic(sdir / "final_eval.json", finite_json(record))
             rec = SeedRecord(

@@ -67,4 +67,4 @@ def build_env(config: RunConfig, gui: bool = False) -> Any:
     """A fresh :class:`hoapcom.sim.episode.PunchEnv` for config's sim and balance settings."""
     from hoapcom.sim.episode import PunchEnv
 
-    return PunchEnv(config.sim, config.balance, gui=gui)
+    return PunchEnv(config.task, config.balance, config.world, gui=gui)

@@ -28,23 +28,23 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.app.config import RunConfig
 from hoapcom.app.figures import moving_average, read_metrics
 from hoapcom.app.summary import RATIO_MILESTONES
 
 
-def _seeds(run: Path) -> list[int]:
-    cfg = json.loads((run / "config.json").read_text())
-    return [int(s) for s in cfg["run"]["seeds"]]
+def _config(run: Path) -> RunConfig:
+    return RunConfig.from_dict(json.loads((run / "config.json").read_text()), where=str(run))
 
 
 def run_row(run: Path) -> dict[str, Any]:
     """The comparison numbers of one finished run folder."""
-    cfg = json.loads((run / "config.json").read_text())
+    cfg = _config(run)
     summary = json.loads((run / "summary.json").read_text())
-    seeds = _seeds(run)
+    seeds = list(cfg.seeds)
     base = float(summary["baseline_momentum"])
-    learner = cfg["learner"]
-    kind = learner.get("kind", "actor_critic")
+    learner = cfg.learner
+    kind = learner.kind
     finals = {s: json.loads((run / f"seed_{s}" / "final_eval.json").read_text()) for s in seeds}
     evals = {s: _evals(run, s) for s in seeds}
     to_ratio = {
@@ -62,11 +62,11 @@ def run_row(run: Path) -> dict[str, Any]:
     return {
         "run": str(run),
         "learner": kind,
-        "basis": f"{learner['n_basis_x']} x {learner['n_basis_t']}",
-        "population": learner.get("population") if kind != "actor_critic" else None,
+        "basis": f"{learner.n_basis_x} x {learner.n_basis_t}",
+        "population": learner.population if learner.episodic else None,
         "rule": {
-            "recovery_time": cfg["sim"].get("recovery_time", 0.0),
-            "max_foot_tilt_deg": cfg["sim"].get("max_foot_tilt_deg", 0.0),
+            "recovery_time": cfg.task.recovery_time,
+            "max_foot_tilt_deg": cfg.task.max_foot_tilt_deg,
         },
         "seeds": seeds,
         "episodes_per_seed": episodes,

@@ -2,23 +2,23 @@
 
 :class:`RunConfig` holds the run's own fields (episodes, seeds, checkpoint cadence, the CoM-x
 state scaling) and the nested configurations of the learner
-(:class:`hoapcom.learn.LearnerConfig`), the
-simulator (:class:`hoapcom.sim.config.SimConfig`) and the balance controller
-(:class:`hoapcom.control.balance.BalanceConfig`). Defaults reproduce the paper.
+(:class:`hoapcom.learn.LearnerConfig`), the simulated world and the punch task
+(:class:`hoapcom.sim.config.WorldConfig`, :class:`hoapcom.sim.config.TaskConfig`) and the
+balance controller (:class:`hoapcom.control.balance.BalanceConfig`). The defaults are the
+paper's; ``hoapcom/app/presets/*.toml`` are the presets a new run starts from.
 
 Sources of a configuration, later ones win:
 
-1. the defaults of the dataclasses;
-2. a file (``--config FILE``): TOML with the sections ``[run]``, ``[learner]``, ``[sim]``,
-   ``[balance]`` (and ``[balance.pid]``, ``[balance.compensation]``), or the ``config.json`` a
-   run wrote (same structure);
+1. the defaults of the dataclasses (or a preset, ``--preset NAME``);
+2. a file (``--config FILE``): TOML with the sections ``[run]``, ``[learner]``, ``[world]``,
+   ``[task]``, ``[balance]`` (and ``[balance.pid]``, ``[balance.compensation]``), or the
+   ``config.json`` a run wrote (same structure; the ``[sim]`` section of older run folders is
+   read as its ``[world]`` and ``[task]`` fields);
 3. ``--set section.field=value`` overrides (value in TOML syntax; bare words are strings).
 
 Unknown sections or fields raise :class:`RunConfigError` naming the offending key and listing
 the valid ones; out-of-range values raise it naming the field, the value and the allowed range.
-
-This module is part of the composition root (it imports ``hoapcom.sim.config``, a plain dataclass
-module; PyBullet is not imported).
+Every field is documented where it is declared (:func:`hoapcom.configs.field_docs`).
 """
 
 from __future__ import annotations
@@ -26,20 +26,18 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
+from hoapcom.configs import Config, document, setting
 from hoapcom.control.balance import BalanceConfig
-from hoapcom.control.compensation import ZmpCompensationConfig
-from hoapcom.control.pendulum import PendulumPidConfig
 from hoapcom.errors import ConfigError, HoapcomError
 from hoapcom.learn import LearnConfigError, LearnerConfig
 from hoapcom.learn.config import BASIS_FIELDS
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
 
 if sys.version_info >= (3, 11):
@@ -60,9 +58,9 @@ __all__ = [
 # The paper's Fig. 6: snapshots of the punch at these times [s].
 PAPER_SNAPSHOT_TIMES: tuple[float, ...] = (1.832, 2.868, 3.492, 3.705, 3.858)
 
-SECTIONS = ("run", "learner", "sim", "balance")
+SECTIONS = ("run", "learner", "world", "task", "balance")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
-RESULT_SECTIONS = ("learner", "sim", "balance")
+RESULT_SECTIONS = ("learner", "world", "task", "balance")
 RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
 # the fields that name a source run: left out of a from-zero run's config.json
 _INIT_FIELDS = ("init_from", "init_policy")
@@ -76,120 +74,106 @@ class RunConfigError(ConfigError):
     ``field`` is the dotted name (``"learner.eta"``) when known.
     """
 
-    def __init__(self, message: str, *, field: str | None = None) -> None:
-        super().__init__(message)
-        self.field = field
+
+def _run_error(message: str, *, field: str | None = None, value: object = None) -> RunConfigError:
+    """RunConfig's own fields: the error names them as ``run.<field>``."""
+    return RunConfigError(message, field=None if field is None else f"run.{field}", value=value)
 
 
-def _fail(name: str, value: object, allowed: str) -> None:
-    raise RunConfigError(
-        f"[run] {name} = {value!r} is out of range: allowed is {allowed}", field=f"run.{name}"
-    )
-
-
-def _is_int(v: object) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_real(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-
-
+@document
 @dataclass(frozen=True)
-class RunConfig:
-    """One training run: what to run, how often to checkpoint, and the nested configurations.
+class RunConfig(Config):
+    """One training run (``run.*``) and the nested configurations of its parts.
 
     Units: seconds, metres. The nested configs carry their own units and sources.
     """
 
-    episodes: int = 3000  # paper: about 3000 episodes to converge (METHOD.md 6)
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # paper: learning curve = mean of 5 runs
-    checkpoint_every: int = 50  # choose: episodes between checkpoints (~4 min of one core);
-    #   an interruption loses at most this many episodes; one checkpoint is ~20 kB
-    eval_every: int = 0  # choose: every N episodes also run the deterministic policy (no
-    #   exploration, no learning: does not change the result) into evals.csv, keeping the
-    #   best one that stood as seed_N/best.npz (hoapcom.best_policy); 0 = off
-    average_tail: float = 0.5  # choose: with eval_every > 0, also play the policy whose theta is
-    #   the mean of the evaluations' theta over this last fraction of the seed's episodes, kept
-    #   as seed_N/averaged.npz (hoapcom.tail_average; tail averaging); 0 = off. Half: the usual
-    #   tail of iterate averaging. Does not change the learning.
-    state_x_range_m: tuple[float, float] = (-0.047, 0.047)  # choose (METHOD.md 6): CoM x [m]
-    #   relative to the support-polygon centre mapped onto the learner's box (-1, 0). The HOAP-2
-    #   sole is 0.094 m long, so this is the reachable range (the polygon's x extent).
-    moving_average_window: int = 50  # paper Fig. 4: 50-episode moving average
-    converge_fraction: float = 0.95  # choose: episodes_to_converge = first episode at which the
-    #   moving average has covered this fraction of its rise (see hoapcom.figures)
-    snapshot_times: tuple[float, ...] = PAPER_SNAPSHOT_TIMES  # paper Fig. 6 [s]; () = no strip
-    init_from: str = ""  # choose: a run folder; each seed starts from the actor and critic
-    #   weights of its seed_N/checkpoint.npz there (a second learning phase with other learner
-    #   settings, e.g. a smaller sigma), counting its own episodes from 0; "" = from zero (paper).
-    #   A relative path is taken from the working directory.
-    init_policy: str = "checkpoint.npz"  # choose: which of the init_from run's seed_N/ files to
-    #   start from: checkpoint.npz (its final policy), averaged.npz (its tail-averaged policy,
-    #   hoapcom.tail_average) or best.npz (its best standing evaluation, hoapcom.best_policy)
-    learner: LearnerConfig = field(default_factory=LearnerConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
-    balance: BalanceConfig = field(default_factory=BalanceConfig)
+    _error: ClassVar[Any] = staticmethod(_run_error)
 
-    def __post_init__(self) -> None:
-        """Coerce lists to tuples and check every range."""
-        if not _is_int(self.episodes) or not 1 <= self.episodes <= 10_000_000:
-            _fail("episodes", self.episodes, "an integer in [1, 10000000]")
-        seeds: Any = self.seeds
-        if _is_int(seeds):
-            seeds = (seeds,)
-        if not isinstance(seeds, list | tuple) or not seeds:
-            _fail("seeds", self.seeds, "a non-empty list of distinct integers >= 0")
-        if not all(_is_int(s) and 0 <= s < 2**32 for s in seeds) or len(set(seeds)) != len(seeds):
-            _fail("seeds", self.seeds, "a non-empty list of distinct integers in [0, 2**32)")
-        object.__setattr__(self, "seeds", tuple(int(s) for s in seeds))
-        if not _is_int(self.checkpoint_every) or self.checkpoint_every < 1:
-            _fail("checkpoint_every", self.checkpoint_every, "an integer >= 1 (episodes)")
-        if not _is_int(self.eval_every) or self.eval_every < 0:
-            _fail("eval_every", self.eval_every, "an integer >= 0 (episodes; 0 = off)")
-        if not _is_real(self.average_tail) or not 0.0 <= self.average_tail <= 1.0:
-            _fail("average_tail", self.average_tail, "a number in [0, 1] (a fraction; 0 = off)")
-        object.__setattr__(self, "average_tail", float(self.average_tail))
-        rng = self.state_x_range_m
-        if (
-            not isinstance(rng, list | tuple)
-            or len(rng) != 2
-            or not all(_is_real(v) for v in rng)
-            or not rng[0] < rng[1]
-            or max(abs(rng[0]), abs(rng[1])) > 0.5
-        ):
-            _fail(
-                "state_x_range_m",
-                rng,
-                "[low, high] in metres with finite low < high and |low|, |high| <= 0.5",
+    episodes: int = setting(
+        3000,
+        ge=1,
+        le=10_000_000,
+        doc="training episodes per seed (paper: about 3000); an episodic learner trains whole "
+        "generations",
+    )
+    seeds: tuple[int, ...] = setting(
+        (0, 1, 2, 3, 4),
+        ge=0,
+        lt=2**32,
+        doc="the seeds, distinct (paper: the mean of 5 runs); at most 1000 in one run",
+    )
+    checkpoint_every: int = setting(
+        50, ge=1, doc="actor-critic: episodes between checkpoints (an episodic learner: every "
+        "generation)",
+    )  # fmt: skip
+    eval_every: int = setting(
+        0,
+        ge=0,
+        doc="actor-critic: every N episodes also play the deterministic policy (evals.csv, "
+        "best.npz); 0 = off. An episodic learner plays its mean every generation",
+    )
+    average_tail: float = setting(
+        0.5,
+        ge=0.0,
+        le=1.0,
+        doc="actor-critic with eval_every: also play the mean theta of the evaluations in this "
+        "last fraction of the episodes (averaged.npz); 0 = off",
+    )
+    state_x_range_m: tuple[float, ...] = setting(
+        (-0.047, 0.047),
+        ge=-0.5,
+        le=0.5,
+        unit="m",
+        doc="the CoM x range (relative to the support-polygon centre) mapped onto the learner's "
+        "box: the HOAP-2 sole's 0.094 m (choose, docs/method.md 6)",
+    )
+    moving_average_window: int = setting(
+        50, ge=1, doc="episodes of the learning curve's moving average (paper Fig. 4: 50)"
+    )
+    converge_fraction: float = setting(
+        0.95,
+        gt=0.0,
+        le=1.0,
+        doc="episodes_to_converge: the moving average has covered this fraction of its rise",
+    )
+    snapshot_times: tuple[float, ...] = setting(
+        PAPER_SNAPSHOT_TIMES,
+        ge=0.0,
+        unit="s",
+        doc="times of the punch snapshots (the paper's Fig. 6); [] = none",
+    )
+    init_from: str = setting(
+        "",
+        doc="a run folder whose seeds' policies each seed starts from (a second phase); empty: "
+        "from zero",
+    )
+    init_policy: str = setting(
+        "checkpoint.npz",
+        choices=INIT_POLICIES,
+        doc="which file of the init_from run's seed_N/ to start from",
+    )
+    learner: LearnerConfig = setting(default_factory=LearnerConfig, doc="the learner")
+    world: WorldConfig = setting(default_factory=WorldConfig, doc="the simulated world")
+    task: TaskConfig = setting(default_factory=TaskConfig, doc="the punch episode")
+    balance: BalanceConfig = setting(default_factory=BalanceConfig, doc="the balance controller")
+
+    def _validate(self) -> None:
+        if not self.seeds:
+            self._fail("seeds", self.seeds, "a non-empty list of distinct integers >= 0")
+        if len(set(self.seeds)) != len(self.seeds):
+            self._fail("seeds", self.seeds, "a list of distinct integers (a seed given twice)")
+        if len(self.seeds) > MAX_SEEDS:
+            self._fail(
+                "seeds",
+                f"{len(self.seeds)} seeds",
+                f"at most {MAX_SEEDS} seeds in one run (split a larger study into runs)",
             )
-        object.__setattr__(self, "state_x_range_m", (float(rng[0]), float(rng[1])))
-        if not _is_int(self.moving_average_window) or self.moving_average_window < 1:
-            _fail("moving_average_window", self.moving_average_window, "an integer >= 1")
-        if not _is_real(self.converge_fraction) or not 0.0 < self.converge_fraction <= 1.0:
-            _fail("converge_fraction", self.converge_fraction, "0 < converge_fraction <= 1")
-        object.__setattr__(self, "converge_fraction", float(self.converge_fraction))
-        times = self.snapshot_times
-        if not isinstance(times, list | tuple) or not all(_is_real(t) and t >= 0 for t in times):
-            _fail("snapshot_times", times, "a list of times >= 0 [s] (empty: no snapshot strip)")
-        object.__setattr__(self, "snapshot_times", tuple(float(t) for t in times))
-        if not isinstance(self.init_from, str):
-            _fail("init_from", self.init_from, 'a run folder path as a string ("" = from zero)')
-        if self.init_policy not in INIT_POLICIES:
-            _fail("init_policy", self.init_policy, f"one of {', '.join(INIT_POLICIES)}")
-        for name, cls in (
-            ("learner", LearnerConfig),
-            ("sim", SimConfig),
-            ("balance", BalanceConfig),
-        ):
-            if not isinstance(getattr(self, name), cls):
-                raise RunConfigError(
-                    f"RunConfig.{name} must be a {cls.__name__}, got "
-                    f"{type(getattr(self, name)).__name__}",
-                    field=name,
-                )
+        rng = self.state_x_range_m
+        if len(rng) != 2 or not rng[0] < rng[1]:
+            self._fail("state_x_range_m", rng, "[low, high] in metres with low < high")
         if self.learner.episodic and self.eval_every:
-            _fail(
+            self._fail(
                 "eval_every",
                 self.eval_every,
                 f"0 with learner.kind = {self.learner.kind!r}: an episodic learner plays its mean "
@@ -201,6 +185,15 @@ class RunConfig:
                 "cannot record a custom RedundancyConfig",
                 field="balance.redundancy",
             )
+        try:
+            check_timing(self.world, self.task)
+        except SimConfigError as exc:
+            raise RunConfigError(str(exc), field="task.learning_dt") from None
+
+    def sim_dict(self) -> dict[str, Any]:
+        """The world's and the task's fields in one flat dict: what a play record stores as its
+        ``sim`` (final_eval.json, baseline.json; the layout older run folders wrote)."""
+        return {**self.world.to_dict(), **self.task.to_dict()}
 
     # ------------------------------------------------------------------------------ dicts
     def run_dict(self) -> dict[str, Any]:
@@ -231,11 +224,14 @@ class RunConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved configuration, JSON-serialisable, sections as in a TOML file."""
+        balance = self.balance.to_dict()
+        del balance["redundancy"]  # always None here: the paper's weights for this robot
         return {
             "run": self.run_dict(),
             "learner": self.learner.to_dict(),
-            "sim": self.sim.to_dict(),
-            "balance": _balance_to_dict(self.balance),
+            "world": self.world.to_dict(),
+            "task": self.task.to_dict(),
+            "balance": balance,
         }
 
     @classmethod
@@ -254,10 +250,6 @@ class RunConfig:
         for section in RESULT_SECTIONS:
             diffs += [f"{section}.{k}" for k in _diff_keys(mine[section], theirs[section])]
         return diffs
-
-    def replace(self, **changes: Any) -> RunConfig:
-        """A copy with some top-level fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     @property
     def generations(self) -> int:
@@ -281,14 +273,14 @@ class RunConfig:
             basis = f"{c.n_basis_x} x {c.n_basis_t} basis"
             extra = f" ({c.cmaes_covariance} covariance)" if c.kind == "cmaes" else ""
             rule = []
-            if self.sim.recovery_time:
-                rule.append(f"{self.sim.recovery_time:g} s stand counted")
-            if self.sim.max_foot_tilt_deg:
-                rule.append(f"heel lift > {self.sim.max_foot_tilt_deg:g} deg a fall")
+            if self.task.recovery_time:
+                rule.append(f"{self.task.recovery_time:g} s stand counted")
+            if self.task.max_foot_tilt_deg:
+                rule.append(f"heel lift > {self.task.max_foot_tilt_deg:g} deg a fall")
             return (
                 f"{self.episodes_to_train} episodes ({self.generations} generations of "
                 f"{c.population}) x seeds {list(self.seeds)}; {c.kind}{extra}, initial sigma "
-                f"{c.sigma}, {basis}; episode {self.sim.episode_length} s"
+                f"{c.sigma}, {basis}; episode {self.task.episode_length} s"
                 + (f"; {', '.join(rule)}" if rule else "")
             )
         return (
@@ -296,7 +288,7 @@ class RunConfig:
             f"{'actor-critic' if c.use_critic else 'GPOMDP'} sigma={c.sigma}"
             f"{f'->{c.sigma_final} over {c.sigma_decay_episodes}' if c.sigma_final else ''} "
             f"beta={c.beta} "
-            f"alpha_v={c.alpha_v} eta={c.eta}; episode {self.sim.episode_length} s"
+            f"alpha_v={c.alpha_v} eta={c.eta}; episode {self.task.episode_length} s"
         )
 
 
@@ -322,40 +314,15 @@ def _diff_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> 
     return out
 
 
-# ---------------------------------------------------------------------------------- balance
-_BALANCE_NESTED: dict[str, type] = {
-    "pid": PendulumPidConfig,
-    "compensation": ZmpCompensationConfig,
-}
-
-
-def _balance_to_dict(b: BalanceConfig) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(b):
-        if f.name == "redundancy":
-            continue  # always None here: the paper's weights for this robot
-        v = getattr(b, f.name)
-        is_instance = dataclasses.is_dataclass(v) and not isinstance(v, type)
-        out[f.name] = dataclasses.asdict(v) if is_instance else v  # type: ignore[arg-type]
-    return out
-
-
-def _balance_from_dict(d: Mapping[str, Any]) -> BalanceConfig:
-    kwargs = dict(d)
-    for name, cls in _BALANCE_NESTED.items():
-        if name in kwargs:
-            kwargs[name] = cls(**kwargs[name])
-    return BalanceConfig(**kwargs)
-
-
 # ---------------------------------------------------------------------------------- building
 def _build(d: Mapping[str, Any], where: str) -> RunConfig:
     """Construct the dataclasses from a complete, key-checked dict; wrap range errors."""
     parts: dict[str, Any] = {}
     builders = {
         "learner": LearnerConfig.from_dict,
-        "sim": SimConfig.from_dict,
-        "balance": _balance_from_dict,
+        "world": WorldConfig.from_dict,
+        "task": TaskConfig.from_dict,
+        "balance": BalanceConfig.from_dict,
     }
     for section, build in builders.items():
         try:
@@ -380,7 +347,13 @@ def _field_of(exc: Exception, section: str) -> str | None:
 def merge_config(
     base: Mapping[str, Any], new: Mapping[str, Any], where: str, path: str = ""
 ) -> dict[str, Any]:
-    """Deep-merge new onto base; every key of new must exist in base (RunConfigError if not)."""
+    """Deep-merge new onto base; every key of new must exist in base (RunConfigError if not).
+
+    At the top level a ``[sim]`` section (older run folders, ``--set sim.FIELD``) is read as
+    its ``[world]`` and ``[task]`` parts.
+    """
+    if not path and isinstance(new, Mapping) and "sim" in new and "sim" not in base:
+        new = _split_legacy_sim(new, where)
     if not isinstance(new, Mapping):
         raise RunConfigError(
             f"{where}: {_section_name(path) or 'the configuration'} must be a table of "
@@ -401,6 +374,21 @@ def merge_config(
                     field=dotted,
                 )
             out[key] = value
+    return out
+
+
+def _split_legacy_sim(new: Mapping[str, Any], where: str) -> dict[str, Any]:
+    sim = new["sim"]
+    if not isinstance(sim, Mapping):
+        raise RunConfigError(f"{where}: [sim] must be a table of fields, got {sim!r}", field="sim")
+    try:
+        world, task = split_sim(sim)
+    except SimConfigError as exc:
+        raise RunConfigError(f"{where}: {exc}", field=f"sim.{exc.field}") from None
+    out = {k: v for k, v in new.items() if k != "sim"}
+    for name, part in (("world", world), ("task", task)):
+        if part:
+            out[name] = {**dict(out.get(name, {})), **part}
     return out
 
 
@@ -502,6 +490,10 @@ def load_run_config(
         d = merge_config(d, parse_override(item), f"--set {item}")
     return _build(d, str(path) if path is not None else "config")
 
+
+#: the most seeds one run takes: each is a folder and a row of every table (a larger study is a
+#: sweep of runs)
+MAX_SEEDS = 1000
 
 #: The exception types that mean "bad input" (a user error, reported without a traceback).
 USER_ERRORS: tuple[type[Exception], ...] = (

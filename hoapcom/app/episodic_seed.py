@@ -65,10 +65,10 @@ PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
 
 def paper_rule_config(config: RunConfig) -> RunConfig | None:
     """config with the paper's episode rule, or None if config already plays by it."""
-    sim = config.sim
-    if all(getattr(sim, k) == v for k, v in PAPER_RULE.items()):
+    task = config.task
+    if all(getattr(task, k) == v for k, v in PAPER_RULE.items()):
         return None
-    return config.replace(sim=type(sim).from_dict({**sim.to_dict(), **PAPER_RULE}))
+    return config.replace(task=task.replace(**PAPER_RULE))
 
 
 def _new_learner(config: RunConfig, seed: int) -> EpisodicLearner:
@@ -156,7 +156,8 @@ def _append(path: Path, rows: list[list[Any]]) -> None:
 
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
-    d = read_play_record(seed_dir(out, seed) / "final_eval.json", episode, config.sim.to_dict())
+    path = seed_dir(out, seed) / "final_eval.json"
+    d = read_play_record(path, episode, config.sim_dict())
     return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
 
 
@@ -184,7 +185,7 @@ def _final_eval(
         "outcome": play.outcome,
         "trajectory": play.trajectory,
         "state_x_range_m": list(config.state_x_range_m),
-        "sim": config.sim.to_dict(),
+        "sim": config.sim_dict(),
     }
     paper = paper_rule_config(config)
     if paper is not None:

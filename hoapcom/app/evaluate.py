@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
         p,
         "TOML (or a run's config.json) for the sim / balance settings; with a checkpoint its own "
         "run configuration is the base",
-        "sim.episode_length=4.0",
+        "task.episode_length=4.0",
     )
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
     return p
@@ -166,11 +166,11 @@ def evaluate(
         learner = ckpt.policy()
         policy = LearnedPolicy(learner, make_scaler(config))
     snapshot_fn = _snapshot_strip() if snapshots else None
-    times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
+    times = [t for t in config.snapshot_times if t <= config.task.episode_length]
     if snapshots and not times:
         raise EvaluateError(
             f"--snapshots: none of run.snapshot_times {list(config.snapshot_times)} is within "
-            f"the episode (0-{config.sim.episode_length} s): set them with --set "
+            f"the episode (0-{config.task.episode_length} s): set them with --set "
             "run.snapshot_times=[...]"
         )
     out.mkdir(parents=True, exist_ok=True)
@@ -210,7 +210,7 @@ def evaluate(
                 config.state_x_range_m,
                 out / "policy_map.png",
                 trajectory=trajectory,
-                t_range=(config.sim.policy_start, config.sim.episode_length),
+                t_range=(config.task.policy_start, config.task.episode_length),
                 title=f"learned policy, seed {ckpt.seed if ckpt else '?'}",
             )
         except ImportError:  # pragma: no cover - matplotlib is a dependency

@@ -391,7 +391,9 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
         seed = int(payload["seed"])
         ev_path = ck.parent / "final_eval.json"
         traj = json.loads(ev_path.read_text())["trajectory"] if ev_path.is_file() else None
-        sim = payload["run"]["sim"]
+        from hoapcom.app.config import RunConfig
+
+        task = RunConfig.from_dict(payload["run"], where=str(ck)).task
         written.append(
             plot_policy_map(
                 LearnerConfig.from_dict(payload["run"]["learner"]),
@@ -399,7 +401,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                 tuple(payload["run"]["run"]["state_x_range_m"]),
                 run / f"policy_map_seed{seed}.png",
                 trajectory=traj,
-                t_range=(sim["policy_start"], sim["episode_length"]),
+                t_range=(task.policy_start, task.episode_length),
                 title=f"learned policy, seed {seed}, {payload['episode']} episodes",
             )
         )

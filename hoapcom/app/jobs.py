@@ -78,7 +78,7 @@ def play_baseline(job: Job, report: Report) -> None:
                 "policy": "hold",
                 "outcome": o,
                 "trajectory": traj,
-                "sim": config.sim.to_dict(),
+                "sim": config.sim_dict(),
                 "balance": config.to_dict()["balance"],
             }
         ),

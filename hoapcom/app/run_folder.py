@@ -225,7 +225,7 @@ def plain_values(d: dict[str, Any]) -> dict[str, Any]:
 def read_play_record(path: Path, episode: int, sim: dict[str, Any]) -> dict[str, Any] | None:
     """A play's JSON written by a run (final_eval.json, averaged_eval.json), or None if it is
     missing, unreadable, or for another episode count or other sim settings (``sim``: the
-    run's ``config.sim.to_dict()``)."""
+    run's ``RunConfig.sim_dict()``)."""
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):

@@ -340,7 +340,7 @@ def write_averaged_eval(
             "rule": AVERAGE_RULE,
             "outcome": outcome,
             "trajectory": trajectory,
-            "sim": config.sim.to_dict(),
+            "sim": config.sim_dict(),
         },
     )
 
@@ -359,7 +359,7 @@ def averaged_eval_done(out: Path, seed: int, episode: int, config: RunConfig) ->
     True when the run keeps no averaged policy)."""
     if not tail_applies(config):
         return True
-    d = read_play_record(averaged_eval_path(out, seed), episode, config.sim.to_dict())
+    d = read_play_record(averaged_eval_path(out, seed), episode, config.sim_dict())
     return (
         d is not None
         and d.get("average_tail") == config.average_tail

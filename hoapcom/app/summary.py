@@ -120,8 +120,8 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
                 default=None,
             ),
             "final_policy_rule": {
-                "recovery_time": config.sim.recovery_time,
-                "max_foot_tilt_deg": config.sim.max_foot_tilt_deg,
+                "recovery_time": config.task.recovery_time,
+                "max_foot_tilt_deg": config.task.max_foot_tilt_deg,
             },
             "final_policy_paper_rule": paper_rule_summary(paper_rule, config.seeds, b)
             if paper_rule
@@ -199,8 +199,8 @@ def paper_rule_summary(
 
 def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
     """Training episodes (metrics rows) that fell or jumped with every learning step played."""
-    sim = config.sim
-    full = round((sim.episode_length - sim.policy_start) / sim.learning_dt)
+    task = config.task
+    full = round((task.episode_length - task.policy_start) / task.learning_dt)
     i_fell, i_jumped, i_steps = (METRICS_COLUMNS.index(c) for c in ("fell", "jumped", "n_steps"))
     return sum(
         bool(r[i_fell] or r[i_jumped]) and r[i_steps] is not None and int(r[i_steps]) >= full

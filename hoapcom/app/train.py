@@ -275,7 +275,7 @@ def _baseline_done(out: Path, config: RunConfig) -> bool:
     except (OSError, ValueError):
         return False
     want = json.loads(
-        json.dumps({"sim": config.sim.to_dict(), "balance": config.to_dict()["balance"]})
+        json.dumps({"sim": config.sim_dict(), "balance": config.to_dict()["balance"]})
     )
     return d.get("sim") == want["sim"] and d.get("balance") == want["balance"]
 
@@ -292,7 +292,7 @@ def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[s
 
 def _snapshots(out: Path, config: RunConfig, log: Callable[[str], None]) -> str | None:
     """Fig. 6 for the seed with the median learned momentum, if hoapcom.sim.render is available."""
-    times = [t for t in config.snapshot_times if t <= config.sim.episode_length]
+    times = [t for t in config.snapshot_times if t <= config.task.episode_length]
     if not times:
         return None
     try:

@@ -21,11 +21,13 @@ compensation and for monitoring. This module imports no simulator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
 
+from hoapcom.configs import Config, document, setting
 from hoapcom.control.compensation import ZmpCompensationConfig, ZmpCompensator
 from hoapcom.control.pendulum import InvertedPendulumPid, PendulumPidConfig
 from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
@@ -70,36 +72,43 @@ def _load_numbers(obj: object, numbers: dict) -> None:
 G = GRAVITY  # m/s^2
 
 
-def _pos(name: str, v: float) -> None:
-    if not (math.isfinite(v) and v > 0.0):
-        raise ConfigError(f"BalanceConfig.{name} = {v!r} is out of range; allowed: finite, > 0")
-
-
+@document
 @dataclass(frozen=True)
-class BalanceConfig:
-    """Gains of the balance controller. Feedback gains are 1/s (error -> velocity)."""
+class BalanceConfig(Config):
+    """Gains of the balance controller (``balance.*``). Feedback gains are 1/s (error ->
+    velocity)."""
 
-    pid: PendulumPidConfig = field(default_factory=PendulumPidConfig)
-    compensation: ZmpCompensationConfig = field(default_factory=ZmpCompensationConfig)
-    redundancy: RedundancyConfig | None = None  # None: the paper's weights for this robot
-    k_com: float = 20.0  # 1/s, choose (METHOD 3.4 "close the loop ... with P terms"): CoM
-    #                      position (model) -> compensation's desired CoM; 50 ms time constant
-    k_foot_rot: float = 20.0  # 1/s, choose: sole orientation relative to the torso
-    k_hand: float = 20.0  # 1/s, METHOD 3.4 K_ra (choose): fist position, torso frame
-    joint_limit_margin: float = 0.01  # rad, choose: targets stay this far inside the limits
-    velocity_limit_scale: float = 5.0  # choose (docs/control.md): QP velocity bounds = scale x the
-    #   data sheet's 5 rad/s, a Webots placeholder. At 1.0 the elbow cannot follow the paper's punch
-    #   near full stretch (it needs 24 rad/s) and the baseline hit is 2.3x weaker than the paper's.
+    _error: ClassVar[type[Exception]] = ConfigError
 
-    def __post_init__(self) -> None:
-        for name in ("k_com", "k_foot_rot", "k_hand"):
-            _pos(name, getattr(self, name))
-        _pos("velocity_limit_scale", self.velocity_limit_scale)
-        m = self.joint_limit_margin
-        if not (math.isfinite(m) and 0.0 <= m < 0.2):
-            raise ConfigError(
-                f"BalanceConfig.joint_limit_margin = {m!r} rad is out of range; allowed [0, 0.2)"
-            )
+    pid: PendulumPidConfig = setting(
+        default_factory=PendulumPidConfig, doc="the inverted-pendulum PID (balance.pid.*)"
+    )
+    compensation: ZmpCompensationConfig = setting(
+        default_factory=ZmpCompensationConfig,
+        doc="the ZMP compensation (balance.compensation.*)",
+    )
+    redundancy: RedundancyConfig | None = setting(
+        None, doc="the redundancy solver; None: the paper's weights for this robot"
+    )
+    k_com: float = setting(
+        20.0,
+        gt=0.0,
+        unit="1/s",
+        doc="CoM position (model) feedback: 50 ms time constant (choose, docs/method.md 3.4)",
+    )
+    k_foot_rot: float = setting(
+        20.0, gt=0.0, unit="1/s", doc="sole orientation relative to the torso (choose)"
+    )
+    k_hand: float = setting(20.0, gt=0.0, unit="1/s", doc="fist position, torso frame (K_ra)")
+    joint_limit_margin: float = setting(
+        0.01, ge=0.0, lt=0.2, unit="rad", doc="targets stay this far inside the joint limits"
+    )
+    velocity_limit_scale: float = setting(
+        5.0,
+        gt=0.0,
+        doc="QP velocity bounds = this x the data sheet's 5 rad/s, a Webots placeholder (at 1 "
+        "the elbow cannot follow the punch near full stretch, docs/control.md)",
+    )
 
 
 @dataclass

@@ -21,17 +21,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from hoapcom.configs import Config, document, setting
 from hoapcom.errors import ConfigError
 from hoapcom.geometry import readonly_view as _readonly_view
 
 __all__ = ["ZmpCompensationConfig", "ZmpCompensator"]
 
 
+@document
 @dataclass(frozen=True)
-class ZmpCompensationConfig:
+class ZmpCompensationConfig(Config):
     """Options of :class:`ZmpCompensator`.
 
     ``measured_zmp_gain`` g (choose, METHOD 3.3: "a small measured-ZMP correction on top is an
@@ -42,14 +45,14 @@ class ZmpCompensationConfig:
     ``c[i] = g (delta - c[i-1]) + ...``, stable for ``g < 1``; 0 (off) is the paper's scheme.
     """
 
-    measured_zmp_gain: float = 0.0  # -, choose (METHOD 3.3, default off); allowed [0, 1)
+    _error: ClassVar[type[Exception]] = ConfigError
 
-    def __post_init__(self) -> None:
-        g = self.measured_zmp_gain
-        if not (math.isfinite(g) and 0.0 <= g < 1.0):
-            raise ConfigError(
-                f"ZmpCompensationConfig.measured_zmp_gain = {g!r} is out of range; allowed: [0, 1)"
-            )
+    measured_zmp_gain: float = setting(
+        0.0,
+        ge=0.0,
+        lt=1.0,
+        doc="measured-ZMP correction g (choose, docs/method.md 3.3: default off, the paper's)",
+    )
 
 
 class ZmpCompensator:

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from hoapcom.configs import Config, document, setting
 from hoapcom.errors import ConfigError
 from hoapcom.geometry import SupportRegion
 from hoapcom.geometry import readonly_view as _readonly_view
@@ -78,15 +80,9 @@ def stability_margin(k_p: float, k_i: float, k_d: float, omega2: float) -> float
     return float(-np.max(closed_loop_poles(k_p, k_i, k_d, omega2).real))
 
 
-def _check(name: str, value: float, ok: bool, allowed: str) -> None:
-    if not ok:
-        raise ConfigError(
-            f"PendulumPidConfig.{name} = {value!r} is out of range; allowed: {allowed}"
-        )
-
-
+@document
 @dataclass(frozen=True)
-class PendulumPidConfig:
+class PendulumPidConfig(Config):
     """Gains and limits of :class:`InvertedPendulumPid`; defaults are METHOD 3.2's values.
 
     The PID gains are constant (eq. 10 of the paper has constant gains); ``omega2`` is used only
@@ -95,57 +91,57 @@ class PendulumPidConfig:
     2 m, so scheduling the gains on the measured ``w^2`` is not needed.
     """
 
-    k_p: float = 3.4  # -, METHOD 3.2: poles (s+6)^3 at w^2 = 45 s^-2
-    k_i: float = 4.8  # 1/s, METHOD 3.2
-    k_d: float = 0.40  # s, METHOD 3.2
-    k_c: float = 2.0  # 1/s, outer loop; choose (METHOD 3.2: 1-4 s^-1): mid-range, slower than
-    #                   the inner poles at 6 s^-1 so the loops stay separated
-    omega2: float = 45.0  # s^-2, nominal w^2 (METHOD 3.2), stability check only
-    zmp_margin: float = 0.005  # m, choose (METHOD 3.2 "with a margin"): 5 mm inside the support
-    #                            polygon, about a tenth of a HOAP-2 sole's width
-    integral_limit: float = 0.05  # m, choose (anti-windup, METHOD 3.2): |int(e)| per axis; int(e)
-    #                               is a CoM position error, bounded by the support polygon's size
-    derivative_cutoff_hz: float = 40.0  # Hz, choose: first-order low-pass on the finite
-    #                                     difference e_dot; 0 disables. 40 Hz is ~40x the
-    #                                     closed-loop bandwidth (6 rad/s): < 1.5 deg phase lag
-    derivative_on_measurement: bool = True  # choose: the D term differentiates -x_dot... see
-    #   below: e_dot = d(x_dot)/dt instead of d(x_dot - v_ref)/dt. Same closed-loop poles (the
-    #   characteristic polynomial does not involve v_ref), no derivative kick when the policy
-    #   changes v_ref every 50 ms (a kick of K_D dv moves p_obj 4 cm for dv = 0.1 m/s). False is
-    #   the paper's eq. 10 as printed.
-    check_stability: bool = True  # raise if the gains fail Routh–Hurwitz at omega2 (set False
-    #                               only to study unstable gains)
+    _error: ClassVar[type[Exception]] = ConfigError
 
-    def __post_init__(self) -> None:
-        fin = math.isfinite
-        _check("k_p", self.k_p, fin(self.k_p) and self.k_p >= 0.0, "finite, >= 0")
-        _check("k_i", self.k_i, fin(self.k_i) and self.k_i >= 0.0, "finite, >= 0 1/s")
-        _check("k_d", self.k_d, fin(self.k_d) and self.k_d >= 0.0, "finite, >= 0 s")
-        _check("k_c", self.k_c, fin(self.k_c) and self.k_c >= 0.0, "finite, >= 0 1/s")
-        _check("omega2", self.omega2, fin(self.omega2) and self.omega2 > 0.0, "finite, > 0 s^-2")
-        _check(
-            "zmp_margin",
-            self.zmp_margin,
-            fin(self.zmp_margin) and 0.0 <= self.zmp_margin <= 0.05,
-            "[0, 0.05] m",
-        )
-        _check(
-            "integral_limit",
-            self.integral_limit,
-            self.integral_limit > 0.0,
-            "> 0 m (inf disables the limit)",
-        )
-        _check(
-            "derivative_cutoff_hz",
-            self.derivative_cutoff_hz,
-            fin(self.derivative_cutoff_hz) and self.derivative_cutoff_hz >= 0.0,
-            "finite, >= 0 Hz (0 disables the filter)",
-        )
+    k_p: float = setting(3.4, ge=0.0, doc="proportional gain (docs/method.md 3.2: poles (s+6)^3)")
+    k_i: float = setting(4.8, ge=0.0, unit="1/s", doc="integral gain (docs/method.md 3.2)")
+    k_d: float = setting(0.40, ge=0.0, unit="s", doc="derivative gain (docs/method.md 3.2)")
+    k_c: float = setting(
+        2.0,
+        ge=0.0,
+        unit="1/s",
+        doc="outer loop (choose, 1-4 1/s): mid-range, slower than the inner poles at 6 1/s",
+    )
+    omega2: float = setting(
+        45.0, gt=0.0, unit="1/s^2", doc="nominal w^2, for the stability check only"
+    )
+    zmp_margin: float = setting(
+        0.005,
+        ge=0.0,
+        le=0.05,
+        unit="m",
+        doc="objective ZMP kept this far inside the support polygon (choose: a tenth of a sole)",
+    )
+    integral_limit: float = setting(
+        0.05,
+        gt=0.0,
+        finite=False,
+        unit="m",
+        doc="anti-windup: |int(e)| per axis, a CoM position error (inf disables the limit)",
+    )
+    derivative_cutoff_hz: float = setting(
+        40.0,
+        ge=0.0,
+        unit="Hz",
+        doc="first-order low-pass on e_dot; 0 disables (40 Hz: < 1.5 deg lag at 6 rad/s)",
+    )
+    derivative_on_measurement: bool = setting(
+        True,
+        doc="the D term differentiates x_dot, not x_dot - v_ref: the same poles, no kick when "
+        "the policy changes v_ref (False: eq. 10 as printed)",
+    )
+    check_stability: bool = setting(
+        True, doc="refuse gains that fail Routh-Hurwitz at omega2 (False to study them)"
+    )
+
+    def _validate(self) -> None:
         if self.check_stability and not is_stable(self.k_p, self.k_i, self.k_d, self.omega2):
             raise ConfigError(
                 f"PendulumPidConfig gains k_p={self.k_p}, k_i={self.k_i}, k_d={self.k_d} are "
-                f"unstable at omega2={self.omega2} s^-2; Routh–Hurwitz needs k_d > 0, k_p > 1, "
-                "k_i > 0 and omega2*k_d*(k_p-1) > k_i (or set check_stability=False)"
+                f"unstable at omega2={self.omega2} s^-2; Routh-Hurwitz needs k_d > 0, k_p > 1, "
+                "k_i > 0 and omega2*k_d*(k_p-1) > k_i (or set check_stability=False)",
+                field="k_p",
+                value=self.k_p,
             )
 
     def stability_margin(self, omega2: float | None = None) -> float:

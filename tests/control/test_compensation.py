@@ -246,7 +246,7 @@ def test_correction_target_formula() -> None:
 def test_bad_measured_zmp_gain_raises(value: float) -> None:
     with pytest.raises(ConfigError, match="measured_zmp_gain") as info:
         ZmpCompensationConfig(measured_zmp_gain=value)
-    assert repr(value) in str(info.value) and "[0, 1)" in str(info.value)
+    assert repr(value) in str(info.value) and ">= 0 and < 1" in str(info.value)
 
 
 @pytest.mark.parametrize(("name", "kwargs"), [("dt", {"dt": 0.0}), ("mass", {"mass": -1.0})])

@@ -96,7 +96,7 @@ def test_dict_round_trip_and_unknown_key() -> None:
     with pytest.raises(LearnConfigError) as err:
         LearnerConfig.from_dict({"sigma": 0.1, "alpha_theta": 1e-4})
     msg = str(err.value)
-    assert "alpha_theta" in msg and "valid keys" in msg and "eta" in msg
+    assert "alpha_theta" in msg and "valid fields" in msg and "eta" in msg
     assert err.value.field == "alpha_theta"
 
 

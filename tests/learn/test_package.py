@@ -15,11 +15,15 @@ LEARN_DIR = Path(hoapcom.learn.__file__).resolve().parent
 
 def _top(module: str) -> str:
     """The import's package: hoapcom.learn for its own modules, else the top-level name."""
-    return "hoapcom.learn" if module.startswith("hoapcom.learn") else module.split(".")[0]
+    if module.startswith("hoapcom.learn") or module == "hoapcom.configs":
+        return "hoapcom.learn" if module.startswith("hoapcom.learn") else module
+    return module.split(".")[0]
 
 
 def test_sources_import_only_stdlib_numpy_and_learn() -> None:
-    allowed = set(sys.stdlib_module_names) | {"numpy", "hoapcom.learn", "__future__"}
+    # hoapcom.configs: the stdlib-and-numpy module every package's configuration is declared with
+    allowed = set(sys.stdlib_module_names) | {"numpy", "hoapcom.learn", "hoapcom.configs"}
+    allowed.add("__future__")
     seen = set()
     for path in sorted(LEARN_DIR.glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 import pytest
-from hoapcom.sim.config import SimConfig
 from hoapcom.sim.episode import PunchEnv, run_episode
 
 
@@ -32,14 +31,14 @@ def _clearance(w) -> float:
 
 @pytest.fixture(scope="module")
 def lean_log():
-    env = PunchEnv(SimConfig())
+    env = PunchEnv()
     w = env.world
     rows: list[tuple[float, bool, float, float, float]] = []
     step = w.step
 
     def logged_step() -> None:
         step()
-        if env.t >= w.config.punch_start - 0.01:
+        if env.t >= env.task.punch_start - 0.01:
             c = w.client
             fist_vx = pb.getLinkState(
                 w.body, w._fist_link, computeLinkVelocity=1, physicsClientId=c

@@ -7,7 +7,7 @@ import resource
 
 import numpy as np
 import pytest
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.errors import PolicyError, SimConfigError
 from hoapcom.sim.policies import ConstantPolicy, HoldPolicy, parse_policy
@@ -18,7 +18,7 @@ BASELINE_MOMENTUM = 0.0348  # kg m/s at the 5 ms control tick; paper 0.037
 
 @pytest.fixture(scope="module")
 def env() -> PunchEnv:
-    e = PunchEnv(SimConfig())
+    e = PunchEnv()
     yield e
     e.close()
 
@@ -71,7 +71,7 @@ def test_same_actions_same_episode_bit_for_bit(env: PunchEnv, baseline) -> None:
 
 
 def test_fresh_env_matches_reused_env(env: PunchEnv, baseline) -> None:
-    fresh = PunchEnv(SimConfig())
+    fresh = PunchEnv()
     try:
         tr, out = run_episode(fresh, HoldPolicy())
     finally:
@@ -119,7 +119,7 @@ def test_opt_in_foot_tilt_limit_turns_a_heel_lift_into_a_fall(env: PunchEnv) -> 
     tr, free = run_episode(env, parse_policy(spec))
     assert not free.fell and not free.jumped and free.foot_tilt_max_deg > 5.0
     assert tr[-1].reward > 0.0 and free.sim_seconds == pytest.approx(4.5, abs=0.06)
-    limited = PunchEnv(SimConfig(max_foot_tilt_deg=2.0))
+    limited = PunchEnv(TaskConfig(max_foot_tilt_deg=2.0))
     try:
         tr2, out = run_episode(limited, parse_policy(spec))
         _, hold = run_episode(limited, HoldPolicy())
@@ -170,25 +170,33 @@ def test_policy_specs() -> None:
 
 def test_sim_config_validation() -> None:
     with pytest.raises(SimConfigError, match="control_dt"):
-        SimConfig(control_dt=0.0003)
+        WorldConfig(control_dt=0.0003)
     with pytest.raises(SimConfigError, match="episode_length"):
-        SimConfig(episode_length=3.0)
+        TaskConfig(episode_length=3.0)
     with pytest.raises(SimConfigError, match="ball_mass"):
-        SimConfig(ball_mass=-1.0)
+        WorldConfig(ball_mass=-1.0)
     with pytest.raises(SimConfigError, match="max_foot_tilt_deg"):
-        SimConfig(max_foot_tilt_deg=90.0)
+        TaskConfig(max_foot_tilt_deg=90.0)
     with pytest.raises(SimConfigError, match="max_foot_tilt_deg"):
-        SimConfig(max_foot_tilt_deg=-1.0)
+        TaskConfig(max_foot_tilt_deg=-1.0)
     with pytest.raises(SimConfigError, match="unknown"):
-        SimConfig.from_dict({"ball_colour": "red"})
-    assert SimConfig().substeps == 25 and SimConfig().ticks_per_action == 10
-    assert SimConfig(control_dt=0.001).substeps == 5
+        WorldConfig.from_dict({"ball_colour": "red"})
+    with pytest.raises(SimConfigError, match="unknown"):
+        split_sim({"ball_colour": "red"})
+    assert split_sim({"pd_kp": 250.0, "recovery_time": 1.0}) == (
+        {"pd_kp": 250.0},
+        {"recovery_time": 1.0},
+    )
+    assert WorldConfig().substeps == 25 and check_timing(WorldConfig(), TaskConfig()) == 10
+    with pytest.raises(SimConfigError, match="learning_dt"):
+        check_timing(WorldConfig(control_dt=0.004), TaskConfig(learning_dt=0.05))
+    assert WorldConfig(control_dt=0.001).substeps == 5
 
 
 def test_many_short_episodes_do_not_grow_memory() -> None:
     """500 resets in a row (short episodes) keep the resident memory flat."""
-    cfg = SimConfig(policy_start=0.5, punch_start=0.55, episode_length=0.6, settle_time=0.05)
-    e = PunchEnv(cfg)
+    task = TaskConfig(policy_start=0.5, punch_start=0.55, episode_length=0.6)
+    e = PunchEnv(task, world=WorldConfig(settle_time=0.05))
     try:
         rss = []
         for k in range(500):

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hoapcom.sim.config import SimConfig
+from hoapcom.sim.config import TaskConfig
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.errors import SimConfigError
 from hoapcom.sim.policies import ConstantPolicy, HoldPolicy
@@ -26,7 +26,7 @@ LUNGE, GENTLE = ConstantPolicy(0.1, 4.1, 4.5), ConstantPolicy(0.03, 4.1, 4.5)
 
 @pytest.fixture(scope="module")
 def envs():
-    plain, stand = PunchEnv(SimConfig()), PunchEnv(SimConfig(recovery_time=RECOVERY))
+    plain, stand = PunchEnv(), PunchEnv(TaskConfig(recovery_time=RECOVERY))
     yield plain, stand
     plain.close()
     stand.close()
@@ -35,7 +35,7 @@ def envs():
 def _capture_point_past_toe(env: PunchEnv, transitions) -> bool:
     """LIP prediction from the plain episode's last 50 ms: capture point beyond the toe edge."""
     x_end = float(env.state()[0])  # m, CoM x rel. to the polygon centre at t = 4.5 s
-    v = (x_end - transitions[-1].com_x) / env.config.learning_dt
+    v = (x_end - transitions[-1].com_x) / env.task.learning_dt
     toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
     return capture_point(x_end, v, float(env.com0[2])) > toe  # the soles are at z = 0
 
@@ -66,10 +66,10 @@ def test_a_late_lunge_falls_in_the_stand_as_the_pendulum_predicts(envs, policy, 
     rewards0, rewards1 = [t.reward for t in tr0], [t.reward for t in tr1]
     assert rewards1[:-1] == rewards0[:-1]
     if falls:
-        assert rewards1[-1] == stand.config.jump_penalty
+        assert rewards1[-1] == stand.task.jump_penalty
         assert 4.5 < out1.sim_seconds < 4.5 + RECOVERY
         np.testing.assert_allclose(
-            out1.episode_return, out0.episode_return - rewards0[-1] + stand.config.jump_penalty
+            out1.episode_return, out0.episode_return - rewards0[-1] + stand.task.jump_penalty
         )
     else:
         assert rewards1[-1] == rewards0[-1]
@@ -79,11 +79,11 @@ def test_a_late_lunge_falls_in_the_stand_as_the_pendulum_predicts(envs, policy, 
 @pytest.mark.parametrize("bad", [-0.1, 10.5, math.nan, True, "1"])
 def test_recovery_time_out_of_range_is_refused(bad) -> None:
     with pytest.raises(SimConfigError, match="recovery_time"):
-        SimConfig(recovery_time=bad)
+        TaskConfig(recovery_time=bad)
 
 
 def test_recovery_is_off_by_default() -> None:
-    assert SimConfig().recovery_time == 0.0
+    assert TaskConfig().recovery_time == 0.0
 
 
 def test_a_balance_qp_failure_in_the_stand_is_a_fall_and_in_the_episode_an_error(

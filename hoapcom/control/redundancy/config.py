@@ -13,14 +13,14 @@ Weight convention (the paper's numbers read consistently only this way):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import qpsolvers
 
+from hoapcom.configs import Config, document, setting
 from hoapcom.errors import ConfigError
 
 # Paper values (METHOD 3.4), mapped onto this module's convention.
@@ -50,9 +50,6 @@ BACKEND_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "quadprog": {},
 }
 
-_SOLVERS = ("closed_form", "qp")
-_ON_FAILURE = ("raise", "damped_least_squares")
-
 
 def _osqp_major() -> int:
     try:
@@ -63,30 +60,9 @@ def _osqp_major() -> int:
         return 1
 
 
-def _check(name: str, value: object, ok: bool, allowed: str) -> None:
-    if not ok:
-        raise ConfigError(f"RedundancyConfig.{name} = {value!r} is invalid; allowed: {allowed}")
-
-
-def _weights(name: str, value: object) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(
-            f"RedundancyConfig.{name} = {value!r} is invalid; allowed: a 1-D sequence of "
-            "finite numbers > 0 (one per joint)"
-        ) from exc
-    _check(
-        name,
-        value,
-        arr.ndim == 1 and arr.size > 0 and bool(np.all(np.isfinite(arr))) and bool(np.all(arr > 0)),
-        "a 1-D sequence of finite numbers > 0 (one per joint)",
-    )
-    return tuple(float(x) for x in arr)
-
-
+@document
 @dataclass(frozen=True)
-class RedundancyConfig:
+class RedundancyConfig(Config):
     """Weights, damping and solver choice of :class:`RedundancySolver` (METHOD 3.4-3.5).
 
     Convention: ``mobility_primary[i]`` is the i-th diagonal entry of ``W1^-1`` (mobility of joint
@@ -100,83 +76,88 @@ class RedundancyConfig:
     of W-norm at most ``v / (2 lam)``.
     """
 
-    mobility_primary: tuple[float, ...]  # -, diag(W1^-1); paper: 0.01 right arm, 1.0 elsewhere
-    cost_secondary: tuple[float, ...]  # -, diag(W2); paper: 3.0 body joints, 1.0 right arm
-    damping_primary: float = 0.0  # m/rad; 0 = the paper's exact weighted pseudo-inverse (the
-    #                               12x21 CoM/feet Jacobian stays full rank while standing)
-    damping_secondary: float = 1e-2  # m/rad, choose (METHOD 3.4 "state its size"): sweep on the
-    #                                  HOAP-2 right arm (docs/control_derivation.md section 5):
-    #                                  worst-case joint rate 12 rad/s for the 0.283 m/s punch peak
-    #                                  at any elbow angle, 81 % tracking at the guard pose
-    solver: Literal["closed_form", "qp"] = "qp"  # METHOD 3.5: the QP replaces the pseudo-inverse
-    qp_backend: str = (
-        "daqp"  # fastest installed backend in bench/bench_control.py (exact active set)
-    )
-    qp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] = ()  # extra backend settings,
-    #                                  merged over BACKEND_DEFAULT_OPTIONS[qp_backend]
-    on_failure: Literal["raise", "damped_least_squares"] = "raise"  # METHOD 3.5: typed error, or
-    #                                  the closed form damped by fallback_damping and clipped to
-    #                                  the box bounds (counted in RedundancySolver.fallback_count)
-    fallback_damping: float = 3e-2  # m/rad, choose: floor on both dampings in the fallback; 3x the
-    #                                  nominal lam2 so a tick that already failed stays gentle
-    #                                  (|q_dot| <= 17 rad/s per m/s of task velocity)
-    feasibility_tolerance: float = 1e-6  # task units (m/s, rad/s): a QP answer whose level-1
-    #                                  residual or bound violation exceeds this is a failed solve
-    activity_tolerance: float = 1e-7  # rad/s: a joint within this of a bound counts as active
-    equality_weight: float = 1.0  # rho / lam2^2 in the QP: rho ||J1 q_dot - v1||^2 makes the
-    #                                  Hessian positive definite; no effect on the solution
-    osqp_persistent: bool = True  # with qp_backend="osqp": one OSQP workspace across ticks,
-    #                                  updated and warm-started (osqp_persistent.py), instead of
-    #                                  qpsolvers' fresh setup per call; same answers to 1e-6
+    _error: ClassVar[type[Exception]] = ConfigError
 
-    def __post_init__(self) -> None:
-        mob = _weights("mobility_primary", self.mobility_primary)
-        cost = _weights("cost_secondary", self.cost_secondary)
-        _check(
-            "cost_secondary",
-            f"length {len(cost)}",
-            len(cost) == len(mob),
-            f"one entry per joint, as mobility_primary (length {len(mob)})",
-        )
-        object.__setattr__(self, "mobility_primary", mob)
-        object.__setattr__(self, "cost_secondary", cost)
-        fin = math.isfinite
-        for name in ("damping_primary", "damping_secondary"):
-            v = getattr(self, name)
-            _check(
-                name,
-                v,
-                isinstance(v, (int, float, np.floating)) and fin(v) and bool(v >= 0.0),
-                "finite, >= 0 m/rad",
+    mobility_primary: tuple[float, ...] = setting(
+        gt=0.0, doc="diag(W1^-1), one per joint (paper: 0.01 on the right arm, 1.0 elsewhere)"
+    )
+    cost_secondary: tuple[float, ...] = setting(
+        gt=0.0, doc="diag(W2), one per joint (paper: 3.0 on the body joints, 1.0 on the arm)"
+    )
+    damping_primary: float = setting(
+        0.0,
+        ge=0.0,
+        unit="m/rad",
+        doc="0 = the paper's exact weighted pseudo-inverse (the CoM/feet Jacobian stays full "
+        "rank while standing)",
+    )
+    damping_secondary: float = setting(
+        1e-2,
+        ge=0.0,
+        unit="m/rad",
+        doc="the fist task's damping (choose: worst-case 12 rad/s for the punch at any elbow "
+        "angle, docs/control_derivation.md 5)",
+    )
+    solver: Literal["closed_form", "qp"] = setting(
+        "qp", doc="qp: the QP that replaces the pseudo-inverse (docs/method.md 3.5)"
+    )
+    qp_backend: str = setting(
+        "daqp", doc="the qpsolvers backend (daqp: the fastest installed, exact active set)"
+    )
+    qp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] = setting(
+        (), doc="extra backend settings, merged over BACKEND_DEFAULT_OPTIONS[qp_backend]"
+    )
+    on_failure: Literal["raise", "damped_least_squares"] = setting(
+        "raise",
+        doc="raise a typed error, or use the closed form damped by fallback_damping, clipped "
+        "to the bounds (counted)",
+    )
+    fallback_damping: float = setting(
+        3e-2, gt=0.0, unit="m/rad", doc="floor on both dampings in the fallback (3x lam2)"
+    )
+    feasibility_tolerance: float = setting(
+        1e-6,
+        gt=0.0,
+        doc="task units: a QP answer whose level-1 residual or bound violation exceeds this "
+        "is a failed solve",
+    )
+    activity_tolerance: float = setting(
+        1e-7, gt=0.0, unit="rad/s", doc="a joint within this of a bound counts as active"
+    )
+    equality_weight: float = setting(
+        1.0, gt=0.0, doc="rho / lam2^2: makes the QP's Hessian positive definite (no effect)"
+    )
+    osqp_persistent: bool = setting(
+        True,
+        doc="with qp_backend osqp: one workspace across ticks, updated and warm-started",
+    )
+
+    def _validate(self) -> None:
+        if len(self.cost_secondary) != len(self.mobility_primary):
+            self._fail(
+                "cost_secondary",
+                f"length {len(self.cost_secondary)}",
+                f"one entry per joint, as mobility_primary (length {len(self.mobility_primary)})",
             )
-            object.__setattr__(self, name, float(v))
-        _check("solver", self.solver, self.solver in _SOLVERS, " or ".join(_SOLVERS))
-        _check(
-            "on_failure", self.on_failure, self.on_failure in _ON_FAILURE, " or ".join(_ON_FAILURE)
-        )
         opts = dict(self.qp_options)
-        _check("qp_options", self.qp_options, all(isinstance(k, str) for k in opts), "str keys")
+        if not all(isinstance(k, str) for k in opts):
+            self._fail("qp_options", self.qp_options, "a mapping with str keys")
         object.__setattr__(self, "qp_options", tuple(sorted(opts.items())))
         if self.solver == "qp":
-            _check(
-                "qp_backend",
-                self.qp_backend,
-                self.qp_backend in qpsolvers.available_solvers,
-                f"an installed qpsolvers backend {sorted(qpsolvers.available_solvers)} "
-                "(pip install 'hoapcom[solvers]' for daqp and proxqp)",
-            )
-            _check(
-                "damping_secondary",
-                self.damping_secondary,
-                self.damping_secondary > 0.0,
-                "> 0 m/rad with solver='qp' (the fist task is a soft task of weight "
-                "1/damping_secondary^2); use solver='closed_form' for the undamped law",
-            )
-        fd = self.fallback_damping
-        _check("fallback_damping", fd, fin(fd) and fd > 0.0, "finite, > 0 m/rad")
-        for name in ("feasibility_tolerance", "activity_tolerance", "equality_weight"):
-            v = getattr(self, name)
-            _check(name, v, fin(v) and v > 0.0, "finite, > 0")
+            if self.qp_backend not in qpsolvers.available_solvers:
+                self._fail(
+                    "qp_backend",
+                    self.qp_backend,
+                    f"an installed qpsolvers backend {sorted(qpsolvers.available_solvers)} "
+                    "(pip install 'hoapcom[solvers]' for daqp and proxqp)",
+                )
+            if not self.damping_secondary > 0.0:
+                self._fail(
+                    "damping_secondary",
+                    self.damping_secondary,
+                    "> 0 m/rad with solver='qp' (the fist task is a soft task of weight "
+                    "1/damping_secondary^2); use solver='closed_form' for the undamped law",
+                )
 
     @property
     def n_joints(self) -> int:
