@@ -3,16 +3,7 @@
 The command line of :mod:`hoapcom.app.figures`.
 """
 
-import os
-import sys
+from hoapcom.entry import entry_point
 
-if __name__ == "__main__":  # one thread for numpy's BLAS: the cores are PyBullet's
-    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(_var, "1")
-
-from hoapcom.app.figures import main  # noqa: E402
-
+main = entry_point("hoapcom.app.figures", __name__)
 __all__ = ["main"]
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -12,6 +12,9 @@ With ``use_critic=False`` the critic is off (``V = 0``, ``delta = r``): GPOMDP/O
 (Baxter & Bartlett 2001). The trace is updated before the actor step, so the action just taken
 is credited with the reward it earned. All updates of one transition are computed into new
 arrays, checked for NaN/inf, and only then committed.
+
+Longer than 400 lines: one learner, whose docstrings carry the update equations and
+whose checks keep its parameters at their last good values on a NaN.
 """
 
 from __future__ import annotations

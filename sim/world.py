@@ -8,6 +8,9 @@ Only the contacts that matter are computed (collision groups, filtered in the br
 soles-floor, and right fist/forearm-ball. A fall is detected from the CoM
 (``hoapcom.sim.episode``), not
 from contacts, so no other pair is needed.
+
+Longer than 400 lines: the one class that makes every PyBullet call of the project
+(set-up, stepping, sensing, the ball holder).
 """
 
 from __future__ import annotations

@@ -1,8 +1,15 @@
-"""The wheel built from the repo, installed in a fresh venv, loads the model outside the tree."""
+"""The wheel built from the repo: every package in it, one import name, and the core install.
+
+The wheel is built from a copy of the source tree (setuptools writes its build folder beside
+the sources). Installed alone it loads the model outside the tree; installed with its core
+dependencies only (``pip install hoapcom``, no extras) into a fresh virtual environment,
+``hoapcom.kinematics`` and ``hoapcom.control`` import with no PyBullet present.
+"""
 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -15,6 +22,14 @@ from .conftest import REPO
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> str:
     out = tmp_path_factory.mktemp("dist")
+    src = tmp_path_factory.mktemp("src") / "hoapcom"
+    shutil.copytree(
+        REPO,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".git", ".venv", "runs", "build", "dist", "*.egg-info", "__pycache__", "results"
+        ),
+    )
     subprocess.run(
         [
             sys.executable,
@@ -24,7 +39,7 @@ def wheel(tmp_path_factory) -> str:
             "--no-isolation",
             "--outdir",
             str(out),
-            str(REPO),
+            str(src),
         ],
         check=True,
         capture_output=True,
@@ -37,8 +52,13 @@ def wheel(tmp_path_factory) -> str:
 def test_wheel_contains_urdf_and_packages(wheel: str) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     assert "hoapcom/urdf/hoap2.urdf" in names
-    for pkg in ("hoapcom/kinematics.py", "hoapcom/sim/__init__.py", "hoapcom/learn/__init__.py"):
-        assert pkg in names, pkg
+    assert "hoapcom/app/presets/cmaes.toml" in names
+    # every module of the source tree, sim/ and learn/ under hoapcom/
+    for root, pkg in ((REPO / "hoapcom", "hoapcom"), (REPO / "sim", "hoapcom/sim")):
+        for path in root.rglob("*.py"):
+            assert f"{pkg}/{path.relative_to(root).as_posix()}" in names, path
+    for path in (REPO / "learn").rglob("*.py"):
+        assert f"hoapcom/learn/{path.relative_to(REPO / 'learn').as_posix()}" in names, path
     # one import name: nothing installs as a generic top-level package (sim, learn, tests)
     assert {n.split("/")[0] for n in names if "/" in n} <= {"hoapcom"} | {
         n.split("/")[0] for n in names if n.split("/")[0].endswith(".dist-info")
@@ -85,3 +105,30 @@ def test_installed_wheel_loads_model(wheel: str, tmp_path) -> None:
     assert pkg.startswith(str(site)) and path.startswith(str(site)), res.stdout
     assert str(REPO) not in pkg + path
     assert numbers == "7.16 21"
+
+
+def test_the_core_install_imports_the_library_without_pybullet(wheel: str, tmp_path) -> None:
+    """``pip install hoapcom`` (no extras) in a fresh venv: the library imports, PyBullet is not
+    installed, and none of the simulator, the learners or the application is loaded."""
+    venv = tmp_path / "core"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True)
+    py = venv / "bin" / "python"
+    res = subprocess.run(
+        [str(py), "-m", "pip", "install", "-q", wheel], capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    code = (
+        "import importlib.util, sys\n"
+        "import hoapcom.kinematics as hk, hoapcom.control.redundancy as hr\n"
+        "import hoapcom.control.balance, hoapcom.control.tasks\n"
+        "robot = hk.load_hoap2(); kin = hk.Kinematics(robot); kin.update(robot.standing)\n"
+        "solver = hr.RedundancySolver(hr.RedundancyConfig.paper(robot))\n"
+        "q_dot = solver.solve(kin.primary_task_jacobian(), [0.0] * 12)\n"
+        "print(importlib.util.find_spec('pybullet') is None, round(robot.mass, 2))\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pybullet', 'cma', 'tqdm')"
+        " or m.startswith(('hoapcom.sim', 'hoapcom.learn', 'hoapcom.app'))))\n"
+    )
+    res = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    first, loaded = res.stdout.strip().splitlines()
+    assert first == "True 7.16" and loaded == "[]"

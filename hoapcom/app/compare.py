@@ -10,8 +10,8 @@ training episodes per seed, the final deterministic policies' ratio to the hold 
 2.0x and 2.3x per seed (the first deterministic play at that ratio that stood:
 ``summary.json``'s ``episodes_to_ratio``, recomputed from ``seed_N/evals.csv``), the share of
 training episodes that fell or jumped, the largest heel tilt of the final policies, the wall
-time, and, if the run folder has a ``robustness/`` folder of ``tools/stand_check.py`` lines, how
-many of those perturbed plays stood. Writes ``OUT_DIR/comparison.md`` (the table),
+time, and, if the run folder has a ``robustness/`` folder (``python -m hoapcom.robustness``),
+how many of those perturbed plays stood. Writes ``OUT_DIR/comparison.md`` (the table),
 ``OUT_DIR/comparison.json`` (every number in it) and ``OUT_DIR/learning_curves.{png,pdf}``
 (one panel per run, episodes on x).
 """
@@ -108,7 +108,7 @@ def _first_at(evals: list[dict[str, Any]], base: float, ratio: float) -> int | N
 
 
 def _robustness(run: Path) -> dict[str, Any] | None:
-    """Counts over ``RUN/robustness/*.jsonl`` (tools/stand_check.py lines), per file."""
+    """Counts over ``RUN/robustness/*.jsonl`` (python -m hoapcom.robustness lines), per file."""
     folder = run / "robustness"
     files = sorted(folder.glob("*.jsonl")) if folder.is_dir() else []
     if not files:

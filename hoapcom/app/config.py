@@ -19,17 +19,16 @@ Sources of a configuration, later ones win:
 Unknown sections or fields raise :class:`RunConfigError` naming the offending key and listing
 the valid ones; out-of-range values raise it naming the field, the value and the allowed range.
 Every field is documented where it is declared (:func:`hoapcom.configs.field_docs`).
+
+Longer than 400 lines: every field of the run configuration is declared here with its
+unit, range and one line of meaning, which the docs and ``--help`` show.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
-import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar
 
 from hoapcom.configs import Config, document, setting
@@ -40,19 +39,14 @@ from hoapcom.learn.config import BASIS_FIELDS
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
-
 __all__ = [
+    "MAX_SEEDS",
     "PAPER_SNAPSHOT_TIMES",
     "RESULT_SECTIONS",
+    "USER_ERRORS",
     "RunConfig",
     "RunConfigError",
-    "load_run_config",
-    "parse_override",
-    "parse_seeds",
+    "merge_config",
 ]
 
 # The paper's Fig. 6: snapshots of the punch at these times [s].
@@ -240,8 +234,8 @@ class RunConfig(Config):
 
         ``where`` names the source in error messages (a file name, ``--set``).
         """
-        merged = merge_config(_full_dict(), d, where)
-        return _build(merged, where)
+        merged = merge_config(full_dict(), d, where)
+        return build_config(merged, where)
 
     def result_differences(self, other: RunConfig) -> list[str]:
         """Dotted names of the fields that change what a seed learns and differ from other's."""
@@ -292,7 +286,7 @@ class RunConfig(Config):
         )
 
 
-def _full_dict() -> dict[str, Any]:
+def full_dict() -> dict[str, Any]:
     """The defaults as a sectioned dict with every key, init_from and init_policy included."""
     d = RunConfig().to_dict()
     d["run"].update({k: _default(k) for k in _INIT_FIELDS})
@@ -315,7 +309,7 @@ def _diff_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> 
 
 
 # ---------------------------------------------------------------------------------- building
-def _build(d: Mapping[str, Any], where: str) -> RunConfig:
+def build_config(d: Mapping[str, Any], where: str) -> RunConfig:
     """Construct the dataclasses from a complete, key-checked dict; wrap range errors."""
     parts: dict[str, Any] = {}
     builders = {
@@ -410,87 +404,6 @@ def _unknown_message(where: str, path: str, key: str, base: Mapping[str, Any]) -
     )
 
 
-# ---------------------------------------------------------------------------------- sources
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file (or a run's config.json) into a sectioned dict; RunConfigError if bad."""
-    path = Path(path)
-    if not path.is_file():
-        raise RunConfigError(f"config file {path} does not exist: check the --config path")
-    try:
-        if path.suffix == ".json":
-            data = json.loads(path.read_text())
-        else:
-            with path.open("rb") as f:
-                data = tomllib.load(f)
-    except (OSError, ValueError, tomllib.TOMLDecodeError) as exc:
-        raise RunConfigError(f"cannot read config file {path}: {exc}") from None
-    if not isinstance(data, dict):
-        raise RunConfigError(f"config file {path} must hold tables [run], [learner], [sim]")
-    return data
-
-
-def parse_override(item: str) -> dict[str, Any]:
-    """``"section.field=value"`` -> ``{"section": {"field": value}}`` (value in TOML syntax).
-
-    Nested sections: ``"balance.pid.k_p=3"``. A value that is not valid TOML is taken as a
-    string (``sim.servo=position``).
-    """
-    if "=" not in item:
-        raise RunConfigError(
-            f"--set {item!r}: expected section.field=value, e.g. --set learner.eta=0.1"
-        )
-    key, raw = item.split("=", 1)
-    parts = [p.strip() for p in key.strip().split(".")]
-    if len(parts) < 2 or not all(parts):
-        raise RunConfigError(
-            f"--set {item!r}: the key must be section.field, e.g. learner.eta; sections are "
-            f"{', '.join(SECTIONS)}"
-        )
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    out: dict[str, Any] = {parts[-1]: value}
-    for p in reversed(parts[:-1]):
-        out = {p: out}
-    return out
-
-
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0,1,2"``, ``"0-4"`` or a mix (``"0-2,7"``) -> a tuple of seeds."""
-    seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            part = part.strip()
-            if "-" in part[1:]:
-                lo, hi = part.split("-", 1)
-                if int(hi) < int(lo):
-                    raise ValueError(part)
-                seeds += range(int(lo), int(hi) + 1)
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise RunConfigError(
-            f"--seeds {text!r}: expected integers separated by commas or a range, e.g. 0,1,2 or 0-4"
-        ) from None
-    return tuple(seeds)
-
-
-def load_run_config(
-    path: str | Path | None = None,
-    overrides: Iterable[str] = (),
-    base: RunConfig | None = None,
-) -> RunConfig:
-    """Defaults (or base) <- file <- ``--set`` overrides, validated."""
-    d = merge_config(_full_dict(), (base or RunConfig()).to_dict(), "config")
-    if path is not None:
-        d = merge_config(d, read_config_file(path), str(path))
-    for item in overrides:
-        d = merge_config(d, parse_override(item), f"--set {item}")
-    return _build(d, str(path) if path is not None else "config")
-
-
 #: the most seeds one run takes: each is a folder and a row of every table (a larger study is a
 #: sweep of runs)
 MAX_SEEDS = 1000
@@ -503,48 +416,3 @@ USER_ERRORS: tuple[type[Exception], ...] = (
     ConfigError,
     HoapcomError,
 )
-
-
-def add_config_arguments(
-    parser: argparse.ArgumentParser, config_help: str, set_example: str
-) -> None:
-    """The ``--config FILE`` and repeatable ``--set SECTION.FIELD=VALUE`` options of the CLIs.
-
-    They land in ``args.config`` and ``args.overrides``; :func:`load_run_config` reads them.
-    """
-    parser.add_argument("--config", metavar="FILE", help=config_help)
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help=f"override one field, e.g. --set {set_example} (repeatable)",
-    )
-
-
-def config_error_types() -> tuple[type[Exception], ...]:
-    """The exception types that mean "bad configuration" (user error)."""
-    return USER_ERRORS
-
-
-# ---------------------------------------------------------------------------------- presets
-#: the presets a new run can start from (hoapcom/app/presets/NAME.toml), with their --help line
-PRESETS = {
-    "cmaes": "separable CMA-ES from zero, 1000 episodes x 5 seeds, the stand after the episode "
-    "and a heel lift counted as falls",
-    "pgpe": "PGPE with the same rule, basis and budget",
-    "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
-    "seeds, the paper's episode rule)",
-}
-DEFAULT_PRESET = "cmaes"
-
-
-def preset_config(name: str) -> RunConfig:
-    """The run configuration of preset ``name`` (hoapcom/app/presets/NAME.toml)."""
-    from importlib.resources import as_file, files
-
-    if name not in PRESETS:
-        raise RunConfigError(f"--preset {name!r}: unknown; the presets are {sorted(PRESETS)}")
-    with as_file(files("hoapcom.app") / "presets" / f"{name}.toml") as path:
-        return load_run_config(path)

@@ -31,7 +31,7 @@ import numpy as np
 
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import SeedCheckpoint, read_seed_checkpoint
-from hoapcom.app.config import USER_ERRORS, RunConfig, add_config_arguments, load_run_config
+from hoapcom.app.config import USER_ERRORS, RunConfig
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     EXIT_CHECKPOINT,
@@ -42,6 +42,7 @@ from hoapcom.app.run_folder import (
     finite_json,
     write_json_atomic,
 )
+from hoapcom.app.sources import add_config_arguments, load_run_config
 from hoapcom.errors import HoapcomError
 from hoapcom.learn import ActorCritic, CheckpointError, DeterministicPolicy, LearnError
 

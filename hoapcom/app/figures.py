@@ -10,6 +10,9 @@
 
 Also the curve arithmetic shared with ``hoapcom.train``: :func:`moving_average` and
 :func:`episodes_to_converge` (definition in its docstring).
+
+Longer than 400 lines: three kinds of figure (the learning curve, the mean policy's
+curve, the policy map) share the run-folder readers and the plotting set-up.
 """
 
 from __future__ import annotations

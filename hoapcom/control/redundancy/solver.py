@@ -2,6 +2,9 @@
 
 See :mod:`hoapcom.control.redundancy` for the laws; this module holds the closed form, the QP
 built from it, the fallback and the bookkeeping of one tick.
+
+Longer than 400 lines: one class whose closed form, QP and fallback share its cached
+weights and its per-tick bookkeeping; splitting it would pass those around.
 """
 
 from __future__ import annotations

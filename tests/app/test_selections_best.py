@@ -18,7 +18,7 @@ from hoapcom.app import train
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.evaluate import main as evaluate_main
 from hoapcom.app.run_folder import EVAL_COLUMNS
-from hoapcom.app.selections import BEST_SELECTION, best_summary, select_best, write_best_eval
+from hoapcom.app.selections.best import BEST_SELECTION, best_summary, select_best, write_best_eval
 
 from .test_train import ToyEnv, _assert_same_learner, _rows, _short_config, _stop_after_third
 

@@ -9,13 +9,8 @@ import pytest
 from hoapcom.learn import LearnerConfig
 from hoapcom.sim.config import TaskConfig, WorldConfig
 
-from hoapcom.app.config import (
-    RunConfig,
-    RunConfigError,
-    load_run_config,
-    parse_override,
-    parse_seeds,
-)
+from hoapcom.app.config import RunConfig, RunConfigError
+from hoapcom.app.sources import load_run_config, parse_override, parse_seeds
 from hoapcom.control.balance import BalanceConfig
 
 
@@ -173,7 +168,8 @@ def test_parse_seeds() -> None:
 
 
 def test_a_run_from_zero_names_no_source_run_in_its_config() -> None:
-    from hoapcom.app.config import RunConfig, load_run_config
+    from hoapcom.app.config import RunConfig
+    from hoapcom.app.sources import load_run_config
 
     d = RunConfig().to_dict()
     assert "init_from" not in d["run"] and "init_policy" not in d["run"]

@@ -1,6 +1,6 @@
 """hoapcom.train with the episodic learners (learner.kind = pgpe | cmaes) on the real simulation.
 
-The runs use the shortened task of tests/test_train.py (the punch at 1.0 s, episodes of 1.6 s)
+The runs use the shortened task of tests/app/test_train.py (the punch at 1.0 s, episodes of 1.6 s)
 with a 0.5 s stand after the episode and the heel rule on, and generations of 4 candidates.
 """
 
@@ -17,10 +17,12 @@ import pytest
 from hoapcom.learn import CheckpointError, load_checkpoint
 from hoapcom.sim.episode import PunchEnv
 
-from hoapcom.app import train
+from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.config import RunConfig, RunConfigError, load_run_config
+from hoapcom.app.config import RunConfig, RunConfigError
 from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.progress import Progress
+from hoapcom.app.sources import DEFAULT_PRESET, load_run_config, preset_config
 
 from .test_train import SHORT, _rows, _spawn_train
 
@@ -155,7 +157,7 @@ def test_killed_cli_run_resumes_to_the_same_bits(run_1w: Path, tmp_path: Path) -
     time.sleep(1.0)  # into generation 2
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)
-    assert train.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
+    assert train_cli.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
     _assert_same_run(out, run_1w)
 
 
@@ -229,7 +231,7 @@ def test_bad_episodic_settings_are_typed_errors(override: str, field: str) -> No
 
 
 def test_the_progress_bar_counts_episodes_and_shows_the_mean_policy() -> None:
-    bar = train._Progress(total=40, initial=8, enabled=True, window=50)
+    bar = Progress(total=40, initial=8, enabled=True, window=50)
     try:
         bar.handle(("baseline", 0.035))
         mean = {"momentum": 0.07, "fell": False, "jumped": False}
@@ -262,9 +264,9 @@ def test_best_npz_replays_the_best_standing_play_bit_for_bit(run_1w: Path, tmp_p
 def test_presets() -> None:
     from hoapcom.app.config import RunConfig
 
-    assert train.DEFAULT_PRESET == "cmaes"
-    assert train.preset_config("paper") == RunConfig()  # the paper's protocol: the defaults
-    cma, pgpe = train.preset_config("cmaes"), train.preset_config("pgpe")
+    assert DEFAULT_PRESET == "cmaes"
+    assert preset_config("paper") == RunConfig()  # the paper's protocol: the defaults
+    cma, pgpe = preset_config("cmaes"), preset_config("pgpe")
     assert cma.learner.kind == "cmaes" and pgpe.learner.kind == "pgpe"
     assert cma.sim_dict() == pgpe.sim_dict()  # the same rule ...
     assert cma.task.recovery_time == 1.0 and cma.task.max_foot_tilt_deg == 2.0
@@ -278,10 +280,10 @@ def test_the_cli_names_the_presets_and_refuses_one_on_resume(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     with pytest.raises(SystemExit):
-        train.main(["--help"])
+        train_cli.main(["--help"])
     out = capsys.readouterr().out
     for name in ("cmaes", "pgpe", "paper"):
         assert name in out
     assert "(default: cmaes)" in " ".join(out.split())
-    code = train.main(["--resume", str(tmp_path), "--preset", "paper"])
+    code = train_cli.main(["--resume", str(tmp_path), "--preset", "paper"])
     assert code == 2 and "a preset only starts new runs" in capsys.readouterr().err

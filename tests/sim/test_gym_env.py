@@ -97,9 +97,42 @@ def test_bad_construction_and_options(env: PunchGymEnv) -> None:
 def test_sim_imports_without_gymnasium() -> None:
     code = (
         "import sys; sys.modules['gymnasium'] = None\n"
-        "import sim, hoapcom.sim.episode, hoapcom.sim.render\n"
+        "import hoapcom.sim, hoapcom.sim.episode, hoapcom.sim.render\n"
         "try:\n    import hoapcom.sim.gym_env\nexcept ImportError:\n    print('ok')\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "ok"
+
+
+def test_importing_hoapcom_sim_registers_the_env_and_nothing_else_does(tmp_path) -> None:
+    code = (
+        "import gymnasium as gym\n"
+        "import hoapcom, hoapcom.kinematics, hoapcom.control.balance\n"
+        "print('hoapcom/Punch-v0' in gym.registry)\n"
+        "import hoapcom.sim\n"
+        "print('hoapcom/Punch-v0' in gym.registry)\n"
+        "env = gym.make('hoapcom/Punch-v0', normalize_actions=True)\n"
+        "print(env.action_space.low[0], env.action_space.high[0])\n"
+        "env.close()\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["False", "True", "-1.0", "1.0"]
+
+
+def test_normalised_actions_are_scaled_to_the_bound() -> None:
+    a = PunchGymEnv(CFG, normalize_actions=True, action_bound=0.2)
+    b = PunchGymEnv(CFG, action_bound=0.2)
+    try:
+        a.reset()
+        b.reset()
+        assert np.array_equal(a.step(np.array([0.5]))[0], b.step(np.array([0.1]))[0])
+        a.reset()
+        b.reset()
+        assert np.array_equal(a.step(np.array([3.0]))[0], b.step(np.array([0.2]))[0])  # clipped
+    finally:
+        a.close()
+        b.close()

@@ -25,14 +25,15 @@ import pytest
 from hoapcom.learn import load_checkpoint, save_checkpoint
 from hoapcom.sim.episode import Outcome
 
-from hoapcom.app import train
+from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.config import RunConfig, load_run_config
+from hoapcom.app.config import RunConfig
 from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.sources import load_run_config
 
 from .test_run_folder import FIRST_EVAL_COLUMNS
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SHORT = [
     "task.punch_start=1.0",
     "task.episode_length=1.6",
@@ -80,7 +81,7 @@ def _stop_after_third(seed: int, episode: int) -> None:
 def run_a(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The reference: K episodes of seed 0 through the CLI, with evaluation and figures."""
     out = tmp_path_factory.mktemp("train") / "A"
-    code = train.main(_cli_args(out, "--episodes", str(K), "--seeds", "0"))
+    code = train_cli.main(_cli_args(out, "--episodes", str(K), "--seeds", "0"))
     assert code == 0
     return out
 
@@ -264,7 +265,7 @@ def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_pat
     assert learner.w.tobytes() == a["w"].tobytes()
     out = tmp_path / "B"
     args = _cli_args(out, "--episodes", "1", "--seeds", "0", "--init-from", str(run_a), *phase2)
-    assert train.main(args) == 0
+    assert train_cli.main(args) == 0
     assert json.loads((out / "config.json").read_text())["run"]["init_from"] == str(run_a)
     b_state = _learner_state(out)
     assert b_state["theta"].tobytes() == a["theta"].tobytes()  # eta 0: the actor did not move
@@ -278,7 +279,7 @@ def test_init_from_starts_each_seed_from_the_source_weights(run_a: Path, tmp_pat
 
 # ------------------------------------------------------------------------------ bad input
 def _main_err(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    code = train.main(args)
+    code = train_cli.main(args)
     err = capsys.readouterr().err
     return code, err
 
@@ -525,7 +526,7 @@ def test_killed_cli_run_resumes_to_the_uninterrupted_result(
         pytest.skip("the run finished before the signal arrived")
     assert proc.returncode == 130, err
     assert "--resume" in err and "Traceback" not in err
-    assert train.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
+    assert train_cli.main(["--resume", str(out), "--no-progress", "--workers", "1"]) == 0
     _assert_same_learner(_learner_state(out), _learner_state(run_a))
     assert _rows(out / "metrics.csv") == _rows(run_a / "metrics.csv")
 

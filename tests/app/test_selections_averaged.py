@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from hoapcom.learn import load_checkpoint
 
-from hoapcom.app import train
+from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig, RunConfigError
 from hoapcom.app.evaluate import main as evaluate_main
 from hoapcom.app.run_folder import EVAL_COLUMNS
-from hoapcom.app.selections import (
+from hoapcom.app.selections.averaged import (
     AVERAGE_RULE,
     averaged_state,
     averaged_summary,
@@ -211,7 +211,7 @@ def test_a_source_without_the_averaged_policy_is_a_clear_error(
     args += ["--init-from", str(src)]
     for s in ("run.episodes=1", "run.seeds=[0]", 'run.init_policy="averaged.npz"'):
         args += ["--set", s]
-    assert train.main(args) == 3
+    assert train_cli.main(args) == 3
     err = capsys.readouterr().err
     assert "no seed_0/averaged.npz there" in err and "run.eval_every > 0" in err
     assert "Traceback" not in err

@@ -12,7 +12,7 @@ from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.rollouts import play
 
-from .conftest import REPO
+from ..conftest import REPO
 
 PAPER_RUN = REPO / "docs" / "results" / "repro"
 

@@ -1,7 +1,7 @@
 """Fit the learner's policy mean to a CoM-velocity profile: what can a basis represent?
 
-Usage: python tools/fit_profile.py OUT_DIR SPEC [--fit box|trajectory] [--rounds N] [--ridge R]
-       [--max-tilt DEG] [--template RUN] [--seeds 0-4] [--set learner.n_basis_t=20 ...]
+Usage: python experiments/fit_profile.py OUT_DIR SPEC [--fit box|trajectory] [--rounds N]
+       [--ridge R] [--max-tilt DEG] [--template RUN] [--seeds 0-4] [--set learner.n_basis_t=20 ...]
 
 SPEC is a ``hoapcom.sim.policies.parse_policy`` spec that depends on time only (``constant:V@T0-T1``
 windows; 0 m/s outside them, as the learner has no "hold"). Two ways to fit theta by least
@@ -48,10 +48,11 @@ from hoapcom.sim.policies import parse_policy
 
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.config import USER_ERRORS, add_config_arguments, load_run_config, parse_seeds
+from hoapcom.app.config import USER_ERRORS
 from hoapcom.app.run_folder import checkpoint_path
+from hoapcom.app.sources import add_config_arguments, load_run_config, parse_seeds
 
-ap = argparse.ArgumentParser(prog="python tools/fit_profile.py")
+ap = argparse.ArgumentParser(prog="python experiments/fit_profile.py")
 ap.add_argument("out", type=Path, help="folder for seed_N/checkpoint.npz and rounds.jsonl")
 ap.add_argument("spec", help="a time-only hoapcom.sim.policies.parse_policy spec")
 ap.add_argument("--template", type=Path, default=Path("docs/results/repro"), metavar="RUN")

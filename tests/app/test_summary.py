@@ -11,7 +11,7 @@ import pytest
 from hoapcom.app.config import RunConfig
 from hoapcom.app.summary import build_summary
 
-from .conftest import REPO
+from ..conftest import REPO
 
 # session 10's control: the demonstration learnt with the 1 s stand counted; 131 of its 400
 # training episodes fell, all but one of them after the 80th (last) learning step

@@ -1,6 +1,7 @@
 """Open-loop CoM-velocity profiles: what momentum the stack allows without learning.
 
-Usage: python tools/profile_search.py OUT.jsonl [--set SECTION.FIELD=VALUE ...] SPEC [SPEC ...]
+Usage: python experiments/profile_search.py OUT.jsonl [--set SECTION.FIELD=VALUE ...]
+       SPEC [SPEC ...]
 Each SPEC is a ``hoapcom.sim.policies.parse_policy`` spec (``hold``, ``constant:V@T0-T1``, several
 windows joined by ``+``). One JSON line per spec: momentum, hit time, falls/jumps, ZMP margin,
 foot tilt and slip (degrees of tilt mean a heel left the floor: not a fall by the episode's
@@ -24,7 +25,7 @@ import numpy as np
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.policies import Policy, parse_policy
 
-from hoapcom.app.config import add_config_arguments, load_run_config
+from hoapcom.app.sources import add_config_arguments, load_run_config
 
 
 class NoisyPolicy:
@@ -39,7 +40,7 @@ class NoisyPolicy:
         return (0.0 if v is None else v) + self.sigma * float(self.rng.standard_normal())
 
 
-ap = argparse.ArgumentParser(prog="python tools/profile_search.py")
+ap = argparse.ArgumentParser(prog="python experiments/profile_search.py")
 ap.add_argument("out", help="JSON-lines file to append to")
 ap.add_argument("specs", nargs="+", metavar="SPEC", help="hoapcom.sim.policies.parse_policy specs")
 add_config_arguments(ap, "TOML for the sim / balance settings", "world.ball_stiffness=2e4")

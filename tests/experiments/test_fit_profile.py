@@ -1,4 +1,4 @@
-"""tools/fit_profile.py end to end on the real sim: the checkpoint it writes plays its fit."""
+"""experiments/fit_profile.py end to end on the real sim: the checkpoint it writes plays its fit."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from hoapcom.sim.policies import parse_policy
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import read_seed_checkpoint
 
-from .conftest import REPO
+from ..conftest import REPO
 
 SPEC = "constant:0.03@3.5-3.8"
 
@@ -24,8 +24,17 @@ SPEC = "constant:0.03@3.5-3.8"
 def fit_dir(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp(f"fit_{request.param}")
     subprocess.run(
-        [sys.executable, "tools/fit_profile.py", str(out), SPEC, "--rounds", "1", "--seeds", "0"]
-        + ["--fit", request.param, "--set", "learner.width_scale=0.5", "--max-tilt", "90"],
+        [sys.executable, "experiments/fit_profile.py", str(out), SPEC, "--rounds", "1"]
+        + [
+            "--seeds",
+            "0",
+            "--fit",
+            request.param,
+            "--set",
+            "learner.width_scale=0.5",
+            "--max-tilt",
+            "90",
+        ],
         cwd=REPO,
         check=True,
         capture_output=True,
@@ -68,7 +77,7 @@ def test_the_checkpoint_replays_the_fitted_round(fit_dir: Path) -> None:
 
 def test_a_profile_that_always_falls_writes_no_checkpoint(tmp_path: Path) -> None:
     res = subprocess.run(
-        [sys.executable, "tools/fit_profile.py", str(tmp_path), "constant:0.01@3.5-3.8"]
+        [sys.executable, "experiments/fit_profile.py", str(tmp_path), "constant:0.01@3.5-3.8"]
         + ["--rounds", "1", "--seeds", "0", "--max-tilt", "-1"],
         cwd=REPO,
         capture_output=True,
@@ -89,7 +98,7 @@ def test_a_profile_that_always_falls_writes_no_checkpoint(tmp_path: Path) -> Non
 )
 def test_bad_input_is_a_clear_error(tmp_path: Path, args: list[str], message: str) -> None:
     res = subprocess.run(
-        [sys.executable, "tools/fit_profile.py", str(tmp_path / "out"), SPEC, *args],
+        [sys.executable, "experiments/fit_profile.py", str(tmp_path / "out"), SPEC, *args],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -100,7 +109,7 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, args: list[str], message: st
 
 def test_a_bad_profile_spec_is_a_clear_error(tmp_path: Path) -> None:
     res = subprocess.run(
-        [sys.executable, "tools/fit_profile.py", str(tmp_path), "constant:0.03@3.8-3.5"],
+        [sys.executable, "experiments/fit_profile.py", str(tmp_path), "constant:0.03@3.8-3.5"],
         cwd=REPO,
         capture_output=True,
         text=True,

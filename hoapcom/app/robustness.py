@@ -1,0 +1,188 @@
+"""Does a trained policy still stand on a perturbed simulation? ``python -m hoapcom.robustness``.
+
+Usage::
+
+    python -m hoapcom.robustness RUN [RUN ...] [--checkpoint best.npz] [--perturbation kp250]
+
+Each seed's policy (``RUN/seed_N/checkpoint.npz``, the final one, by default; ``best.npz`` or
+``averaged.npz`` with ``--checkpoint``) is played deterministically on each perturbation of its
+run's own configuration, always with the stand after the episode and the heel rule of the
+from-zero target (a fall or jump in the episode or in the stand, or a sole tilting more than
+``--max-tilt`` degrees, and the policy does not stand):
+
+=============  ======================================================================
+nominal        as trained, with a 1 s stand
+stand2s        a 2 s stand
+friction0.7    floor friction 0.7 instead of 1.0
+floor2e4       a softer floor: 2e4 N/m per contact point instead of 3e4
+kp250          softer servos: 250 N m/rad instead of 300
+ball0.12       a heavier ball: 0.12 kg instead of 0.1
+=============  ======================================================================
+
+One JSON line per seed goes to ``RUN/robustness/PERTURBATION_CHECKPOINT.jsonl`` (the file is
+replaced): the momentum (the stand does not change it), whether the robot stands, where it
+fell, the largest sole tilt, and the linear-inverted-pendulum capture point ``x + v / omega``
+of the CoM at the end of the episode (``omega = sqrt(g / z_com)``, v from its last 50 ms): past
+the toe edge no ankle strategy can stop it. ``python -m hoapcom.compare`` counts the lines.
+``--set`` (and ``--config``) change the world, task or balance settings on top of each run's
+configuration and of the perturbation, as in ``python -m hoapcom.evaluate``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import USER_ERRORS
+from hoapcom.app.evaluate import checkpoint_run_config
+from hoapcom.app.run_folder import EXIT_OK, EXIT_USAGE, finite_json, write_text_atomic
+from hoapcom.app.sources import add_config_arguments
+from hoapcom.control.pendulum import capture_point
+from hoapcom.learn import CheckpointError
+
+#: the perturbations, as --set overrides on top of the run's configuration
+PERTURBATIONS: dict[str, tuple[str, ...]] = {
+    "nominal": (),
+    "stand2s": ("task.recovery_time=2.0",),
+    "friction0.7": ("world.floor_friction=0.7",),
+    "floor2e4": ("world.floor_stiffness=2e4",),
+    "kp250": ("world.pd_kp=250.0",),
+    "ball0.12": ("world.ball_mass=0.12",),
+}
+CHECKPOINTS = ("checkpoint.npz", "best.npz", "averaged.npz")
+
+
+def play_row(path: Path, overrides: list[str], config_path: str | None = None) -> dict[str, Any]:
+    """Play the policy of one seed file under overrides; its JSON line."""
+    from hoapcom.sim.episode import run_episode
+
+    ckpt = read_seed_checkpoint(path)
+    config = checkpoint_run_config(ckpt, config_path, overrides)
+    t0 = time.perf_counter()
+    env = build_env(config)
+    try:
+        transitions, out = run_episode(env, LearnedPolicy(ckpt.policy(), make_scaler(config)))
+        z_com = float(env.com0[2])  # m, the soles are on the floor (z = 0)
+        toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
+    finally:
+        env.close()
+    # the capture point at the end of the episode, from its last 50 ms (NaN, written as null,
+    # if the robot fell inside the episode)
+    v_end = (out.com_x_end - transitions[-1].com_x) / config.task.learning_dt
+    return finite_json(
+        {
+            "seed": ckpt.seed,
+            "episode": ckpt.episode,
+            "checkpoint": path.name,
+            "recovery_time": config.task.recovery_time,
+            "max_foot_tilt_deg_rule": config.task.max_foot_tilt_deg,
+            "momentum": out.momentum,
+            "stands": not (out.fell or out.jumped),
+            "fell_in_recovery": out.fell_in_recovery,
+            "fell_in_episode": (out.fell or out.jumped) and not out.fell_in_recovery,
+            "end_seconds": out.sim_seconds,
+            "com_x_end_m": out.com_x_end,
+            "com_vx_end_m_s": v_end,
+            "capture_point_end_m": capture_point(out.com_x_end, v_end, z_com),
+            "toe_edge_m": toe,
+            "foot_tilt_max_deg": out.foot_tilt_max_deg,
+            "overrides": overrides,
+            "wall_seconds": time.perf_counter() - t0,
+        }
+    )
+
+
+def check_run(
+    run: Path,
+    checkpoint: str = "checkpoint.npz",
+    perturbations: list[str] | None = None,
+    *,
+    recovery: float = 1.0,
+    max_tilt: float = 2.0,
+    extra: list[str] | None = None,
+    config_path: str | None = None,
+    log: Any = None,
+) -> dict[str, list[dict[str, Any]]]:
+    """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl."""
+    paths = sorted(run.glob(f"seed_*/{checkpoint}"))
+    if not paths:
+        raise CheckpointError(
+            f"{run}: no seed_N/{checkpoint} in it: give a hoapcom.train run folder"
+            + ("" if checkpoint == "checkpoint.npz" else f" that keeps {checkpoint}")
+        )
+    rule = [f"task.recovery_time={recovery}", f"task.max_foot_tilt_deg={max_tilt}"]
+    results = {}
+    for name in perturbations or list(PERTURBATIONS):
+        overrides = [*rule, *PERTURBATIONS[name], *(extra or [])]
+        rows = [play_row(p, overrides, config_path) for p in paths]
+        out = run / "robustness" / f"{name}_{Path(checkpoint).stem}.jsonl"
+        write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))
+        results[name] = rows
+        if log is not None:
+            verdicts = ", ".join(f"{r['momentum']:.4f}{'' if r['stands'] else ' F'}" for r in rows)
+            n = sum(r["stands"] for r in rows)
+            log(f"{run} {name} {checkpoint}: {n}/{len(rows)} stand ({verdicts})")
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: 0 ok, 2 bad input."""
+    ap = argparse.ArgumentParser(
+        prog="python -m hoapcom.robustness",
+        description="Play each seed's policy on perturbed simulations, with the stand after "
+        "the episode and the heel rule; one JSON-lines file per perturbation in RUN/robustness/.",
+    )
+    ap.add_argument("runs", type=Path, nargs="+", help="hoapcom.train run folders")
+    ap.add_argument(
+        "--checkpoint",
+        choices=CHECKPOINTS,
+        default="checkpoint.npz",
+        help="which file of each seed_N/ to play (default: the final policy)",
+    )
+    ap.add_argument(
+        "--perturbation",
+        action="append",
+        choices=sorted(PERTURBATIONS),
+        help="only these (repeatable; default: all six)",
+    )
+    ap.add_argument(
+        "--recovery",
+        type=float,
+        default=1.0,
+        metavar="SECONDS",
+        help="the stand after the episode (default 1 s)",
+    )
+    ap.add_argument(
+        "--max-tilt",
+        type=float,
+        default=2.0,
+        metavar="DEG",
+        help="a sole tilting more than this is a fall (default 2 deg)",
+    )
+    add_config_arguments(ap, "TOML applied on top of each run's configuration", "world.pd_kp=280")
+    args = ap.parse_args(argv)
+    if not (math.isfinite(args.recovery) and args.recovery > 0):
+        ap.error(f"--recovery {args.recovery}: give a positive number of seconds")
+    try:
+        for run in args.runs:
+            check_run(
+                run,
+                args.checkpoint,
+                args.perturbation,
+                recovery=args.recovery,
+                max_tilt=args.max_tilt,
+                extra=args.overrides,
+                config_path=args.config,
+                log=lambda s: print(s, file=sys.stderr),
+            )
+    except (*USER_ERRORS, CheckpointError) as exc:  # type: ignore[misc]
+        print(f"hoapcom.robustness: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_OK

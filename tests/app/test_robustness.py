@@ -1,0 +1,97 @@
+"""python -m hoapcom.robustness end to end: learned policies on perturbed simulations."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+from hoapcom.sim.episode import run_episode
+
+from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.robustness import PERTURBATIONS, main
+
+from ..conftest import REPO
+
+# The paper protocol's seed 0: its final policy ends the episode with the CoM slowing down.
+CHECKPOINT = REPO / "docs" / "results" / "repro" / "seed_0" / "checkpoint.npz"
+
+
+@pytest.fixture
+def run(tmp_path: Path) -> Path:
+    r = tmp_path / "run"
+    (r / "seed_0").mkdir(parents=True)
+    shutil.copy(CHECKPOINT, r / "seed_0" / "checkpoint.npz")
+    return r
+
+
+def test_a_line_per_seed_with_the_episode_unchanged(run: Path) -> None:
+    args = [str(run), "--perturbation", "nominal", "--recovery", "0.5", "--max-tilt", "0"]
+    assert main(args) == 0
+    (row,) = [
+        json.loads(line)
+        for line in (run / "robustness" / "nominal_checkpoint.jsonl").read_text().splitlines()
+    ]
+    # the same policy in the paper's episode, played here without the tool
+    ckpt = read_seed_checkpoint(CHECKPOINT)
+    env = build_env(ckpt.config)
+    try:
+        transitions, plain = run_episode(
+            env, LearnedPolicy(ckpt.policy(), make_scaler(ckpt.config))
+        )
+        x_end = float(env.state()[0])
+    finally:
+        env.close()
+    assert row["seed"] == 0 and row["episode"] == ckpt.episode and row["recovery_time"] == 0.5
+    assert row["momentum"] == plain.momentum  # the stand comes after the ball speed is read
+    assert row["com_x_end_m"] == x_end
+    v = (x_end - transitions[-1].com_x) / ckpt.config.task.learning_dt
+    assert row["com_vx_end_m_s"] == pytest.approx(v)
+    assert row["capture_point_end_m"] == pytest.approx(x_end + v / math.sqrt(9.81 / env.com0[2]))
+    assert row["stands"] and not row["fell_in_recovery"] and not row["fell_in_episode"]
+    assert row["end_seconds"] == pytest.approx(ckpt.config.task.episode_length + 0.5)
+    assert row["capture_point_end_m"] < row["toe_edge_m"]
+
+
+def test_a_perturbation_changes_the_world_it_plays_in(run: Path) -> None:
+    assert main([str(run), "--perturbation", "ball0.12", "--recovery", "0.5"]) == 0
+    (row,) = [
+        json.loads(x)
+        for x in (run / "robustness" / "ball0.12_checkpoint.jsonl").read_text().splitlines()
+    ]
+    assert "world.ball_mass=0.12" in row["overrides"] and row["max_foot_tilt_deg_rule"] == 2.0
+    assert row["momentum"] != pytest.approx(0.0)
+    assert set(PERTURBATIONS) == {
+        "nominal", "stand2s", "friction0.7", "floor2e4", "kp250", "ball0.12"
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--recovery", "0"], "--recovery"),
+        (["--set", "learner.eta=1"], "learner"),
+        (["--set", "world.nope=1"], "nope"),
+        (["--checkpoint", "best.npz"], "no seed_N/best.npz"),
+    ],
+)
+def test_bad_input_is_a_clear_error(
+    run: Path, args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) if args[0] == "--recovery" else _no_raise():
+        code = main([str(run), "--perturbation", "nominal", *args])
+        assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (run / "robustness").exists()
+
+
+class _no_raise:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> bool:
+        return False

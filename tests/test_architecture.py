@@ -1,0 +1,126 @@
+"""The import graph, read with ``ast``: the layers import one way only, and no module is long
+without saying why.
+
+Layers: the library (``hoapcom.robot``, ``kinematics``, ``geometry``, ``control``, ``configs``,
+``errors``), the simulator (``hoapcom.sim``), the learners (``hoapcom.learn``), the application
+(``hoapcom.app``, the composition root) and the command-line entry points (``hoapcom.train``,
+``evaluate``, ``figures``, ``compare``, ``robustness``).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from .conftest import REPO
+
+# package name -> folder (sim/ and learn/ install as hoapcom.sim and hoapcom.learn)
+ROOTS = {"hoapcom": REPO / "hoapcom", "hoapcom.sim": REPO / "sim", "hoapcom.learn": REPO / "learn"}
+ENTRY = {"hoapcom.train", "hoapcom.evaluate", "hoapcom.figures", "hoapcom.compare"}
+ENTRY |= {"hoapcom.robustness", "hoapcom.entry"}
+MAX_LINES = 400
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg, root in ROOTS.items():
+        for path in root.rglob("*.py"):
+            parts = list(path.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join([pkg, *parts])] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _layer(module: str) -> str:
+    if module in ENTRY:
+        return "entry"
+    for prefix, layer in (
+        ("hoapcom.app", "app"),
+        ("hoapcom.sim", "sim"),
+        ("hoapcom.learn", "learn"),
+    ):
+        if module == prefix or module.startswith(prefix + "."):
+            return layer
+    return "library"
+
+
+def _imports(module: str, path: Path) -> set[str]:
+    """Every module this one imports (at the top or inside functions), relative ones resolved."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            found.add(name)
+            found |= {f"{name}.{a.name}" for a in node.names if f"{name}.{a.name}" in MODULES}
+    return found
+
+
+# which layers each layer may import (besides third-party packages and itself)
+ALLOWED = {
+    "library": {"library"},
+    "sim": {"library", "sim"},
+    "learn": {"learn"},
+    "app": {"library", "sim", "learn", "app"},
+    "entry": {"app", "entry"},
+}
+
+
+def test_the_walk_sees_every_package() -> None:
+    layers = {_layer(m) for m in MODULES}
+    assert layers == {"library", "sim", "learn", "app", "entry"}
+    assert "hoapcom.control.redundancy.solver" in MODULES and "hoapcom.app.train" in MODULES
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_run_one_way(module: str) -> None:
+    mine = _layer(module)
+    bad = []
+    for name in _imports(module, MODULES[module]):
+        if not name.startswith("hoapcom"):
+            if mine == "library" and name.split(".")[0] == "pybullet":
+                bad.append(name)  # the library never needs the simulator
+            continue
+        if name == "hoapcom.configs" or name == "hoapcom":
+            continue  # the configuration idiom and the package face: every layer may use them
+        if _layer(name) not in ALLOWED[mine]:
+            bad.append(name)
+    assert not bad, f"{module} ({mine}) imports {sorted(bad)}"
+
+
+def test_no_import_cycle_between_layers() -> None:
+    edges = {layer: set() for layer in ALLOWED}
+    for module, path in MODULES.items():
+        for name in _imports(module, path):
+            if name.startswith("hoapcom") and name not in ("hoapcom", "hoapcom.configs"):
+                if _layer(name) != _layer(module):
+                    edges[_layer(module)].add(_layer(name))
+
+    def reaches(a: str, b: str, seen: set[str]) -> bool:
+        return any(n == b or (n not in seen and reaches(n, b, seen | {n})) for n in edges[a])
+
+    cycles = [layer for layer in edges if reaches(layer, layer, {layer})]
+    assert not cycles, f"layers in a cycle: {cycles} ({edges})"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_a_long_module_says_why(module: str) -> None:
+    path = MODULES[module]
+    n = len(path.read_text().splitlines())
+    if n <= MAX_LINES:
+        return
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    assert "Longer than 400 lines:" in doc, f"{module} has {n} lines and no reason at its top"
