@@ -1,9 +1,10 @@
 """Time one redundancy-resolution tick: the closed form and the QP with every installed backend.
 
-Representative problem of the HOAP-2 stack (METHOD 3.4): n = 21 joints, a 12-row CoM/feet task
-(position rows ~0.1 m/rad, foot-orientation rows ~1 rad/rad, as the robot's links are ~0.1 m),
-a 3-row fist task, joint velocity bounds. Two cases: bounds inactive (the usual tick) and bounds
-active (the closed form's answer exceeds them on a few joints, the QP must saturate them).
+Representative problem of the HOAP-2 stack (docs/method.md 3.4): n = 21 joints, a 12-row
+CoM/feet task (position rows ~0.1 m/rad, foot-orientation rows ~1 rad/rad, as the robot's links
+are ~0.1 m), a 3-row fist task, joint velocity bounds. Two cases: bounds inactive (the usual
+tick) and bounds active (the closed form's answer exceeds them on a few joints, the QP must
+saturate them).
 Random matrices with a fixed seed: the script does not need the robot model.
 
 Each timing is one full call of ``RedundancySolver.solve`` (input checks, build, solve, output
@@ -218,7 +219,8 @@ def table(res: dict) -> str:
 
 
 # ---------------------------------------------------------------- damping sweep (docs section 5)
-_UPPER_ARM, _FOREARM_TO_FIST = 0.101, 0.148  # m, HOAP2_DATA.md: elbow 0.101, fist 0.249 ahead
+# m, urdf/hoap2_params.json: elbow 0.101 m from the shoulder, fist tip 0.249 m ahead of it
+_UPPER_ARM, _FOREARM_TO_FIST = 0.101, 0.148
 _AXES = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float)  # pitch roll yaw elbow
 
 

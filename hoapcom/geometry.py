@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 #: Default total normal force (N) below which :func:`measured_zmp` reports "no ZMP".
-#: Choose (METHOD 3.1 gives no value): 1 N is about 1.4 % of the HOAP-2's weight
+#: Choose (docs/method.md 3.1 gives no value): 1 N is about 1.4 % of the HOAP-2's weight
 #: (7.16 kg * 9.81 m/s^2 = 70.2 N); a centre of pressure of smaller forces is numerical noise.
 DEFAULT_MIN_FORCE = 1.0
 
@@ -40,7 +40,7 @@ def measured_zmp(
     min_force: float = DEFAULT_MIN_FORCE,
     out: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """Centre of pressure of contact normal forces on flat ground: the measured ZMP (METHOD 3.1).
+    """Centre of pressure of contact normal forces on flat ground: the measured ZMP (docs/method.md 3.1).
 
     ``p = sum_i f_z,i c_i / sum_i f_z,i``; the contact heights (z) are ignored (flat floor).
 

@@ -6,7 +6,7 @@ joint Jacobians once; everything a control tick needs is then read from that pas
 - ``com`` (3,) m, world; ``J_com`` (3, n) m/rad, world-aligned;
 - ``position(frame)`` (3,), ``rotation(frame)`` (3, 3), ``jacobian(frame)`` (6, n): linear rows
   first, then angular, ``LOCAL_WORLD_ALIGNED`` (world axes, origin at the frame);
-- ``J_com_rel(foot)`` = ``J_com - J_foot[:3]`` (METHOD.md 3.4), and the 12-row primary task
+- ``J_com_rel(foot)`` = ``J_com - J_foot[:3]`` (docs/method.md 3.4), and the 12-row primary task
   ``primary_task_jacobian()`` = ``[J_C - J_ll; J_C - J_rl; J^w_ll; J^w_rl]``.
 
 Jacobians are with respect to the ``n`` joint angles of the root-fixed tree (the paper's form):
@@ -90,6 +90,8 @@ class Kinematics:
         the world; both default to the identity, giving quantities in the root (torso) frame.
         """
         qf = self._q_full
+        if np.ndim(q) != 1 or np.iscomplexobj(q):  # a scalar would fill every joint
+            self.robot.check_q(q)
         try:
             qf[7:] = q
             qf[:3] = 0.0 if base_position is None else base_position
@@ -100,7 +102,8 @@ class Kinematics:
         # a unit quaternion within 2e-3 is accepted and renormalised
         quat = qf[3:7]
         nrm2 = float(quat @ quat)
-        if not math.isfinite(float(qf @ qf)) or abs(nrm2 - 1.0) > 2e-3:
+        sq = float(qf @ qf)  # also catches |q| >= 1e6 (robot.MAX_JOINT_ANGLE) without a pass
+        if not math.isfinite(sq) or sq >= 1e12 or abs(nrm2 - 1.0) > 2e-3:
             self._raise_bad_input(q, base_position, base_quaternion)
         if nrm2 != 1.0:
             quat /= math.sqrt(nrm2)
@@ -125,8 +128,10 @@ class Kinematics:
         self.robot.check_q(q)
         if base_position is not None:
             bp = np.asarray(base_position, dtype=float)
-            if bp.shape != (3,) or not np.all(np.isfinite(bp)):
-                raise ConfigurationError(f"base_position must be a finite (3,) array, got {bp}")
+            if bp.shape != (3,) or not np.all(np.isfinite(bp)) or np.abs(bp).max() >= 1e5:
+                raise ConfigurationError(
+                    f"base_position must be a finite (3,) array below 1e5 m, got {bp}"
+                )
         bq = np.asarray(base_quaternion, dtype=float)
         raise ConfigurationError(
             f"base_quaternion must be a unit (4,) quaternion (x, y, z, w), got {bq}"
@@ -155,8 +160,13 @@ class Kinematics:
         return self._J_cache[-1]
 
     def _fid(self, frame: str | int) -> int:
-        if isinstance(frame, int):
-            return frame
+        if isinstance(frame, (int, np.integer)):
+            if not 0 <= frame < self.model.nframes:
+                raise FrameNotFound(
+                    f"frame index {frame} out of range: the model has frames 0-"
+                    f"{self.model.nframes - 1} (or give the frame's name)"
+                )
+            return int(frame)
         return self.robot.frame_id(frame)
 
     def position(self, frame: str | int) -> np.ndarray:
@@ -192,7 +202,7 @@ class Kinematics:
         return self.J_com - self.jacobian(foot)[:3]
 
     def primary_task_jacobian(self) -> np.ndarray:
-        """The 12-row CoM-with-feet-fixed task (12, n) of METHOD.md 3.4.
+        """The 12-row CoM-with-feet-fixed task (12, n) of docs/method.md 3.4.
 
         Rows: CoM relative to the left sole (3), to the right sole (3), angular velocity of the
         left sole (3) and of the right sole (3), all relative to the root, world-aligned.

@@ -149,9 +149,25 @@ class Robot:
                 "hoapcom.robot.hoap2_urdf_path())"
             )
         try:
-            ET.parse(path)
+            tree = ET.parse(path)
         except ET.ParseError as exc:
             raise ModelError(f"malformed URDF {path}: XML parse error: {exc}") from exc
+        check_inertials(tree.getroot(), path)
+        feet = tuple(feet)  # type: ignore[assignment]
+        if len(feet) != 2 or feet[0] == feet[1]:
+            raise ModelError(
+                f"feet={feet!r}: give the two sole frames (left, right), distinct, e.g. "
+                "('l_sole', 'r_sole')"
+            )
+        if not isinstance(sole_rects, SoleRect) and not (
+            isinstance(sole_rects, tuple)
+            and len(sole_rects) == 2
+            and all(isinstance(r, SoleRect) for r in sole_rects)
+        ):
+            raise ModelError(
+                f"sole_rects={sole_rects!r}: give one SoleRect for both soles or a (left, right) "
+                "pair of SoleRect"
+            )
         try:
             if package_dirs:
                 model = pin.buildModelFromUrdf(
@@ -261,7 +277,10 @@ class Robot:
         return q
 
     def check_q(self, q: np.ndarray) -> np.ndarray:
-        """Validate a joint vector: shape (n,) and finite, else :class:`ConfigurationError`."""
+        """Validate a joint vector: real, shape (n,), finite and < 1e6 rad, else
+        :class:`ConfigurationError`."""
+        if np.iscomplexobj(q):
+            raise ConfigurationError("configuration is complex: give real joint angles [rad]")
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,):
             raise ConfigurationError(
@@ -271,6 +290,12 @@ class Robot:
         if not np.all(np.isfinite(q)):
             bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(q))]
             raise ConfigurationError(f"configuration has non-finite entries at joints {bad}")
+        if np.abs(q).max(initial=0.0) >= MAX_JOINT_ANGLE:
+            bad = [self.joint_names[i] for i in np.flatnonzero(np.abs(q) >= MAX_JOINT_ANGLE)]
+            raise ConfigurationError(
+                f"configuration has entries of {MAX_JOINT_ANGLE:g} rad or more at joints {bad}: "
+                "joint angles are in radians"
+            )
         return q
 
     def random_configuration(self, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
@@ -301,18 +326,20 @@ HOAP2_GROUPS: dict[str, tuple[str, ...]] = {
     "waist": ("waist_pitch",),
 }
 
-# Standing posture (METHOD.md 2, choices in docs/robot.md): knees bent like the real robot's
+# Standing posture (docs/method.md 2, choices in docs/robot.md): knees bent like the real robot's
 # stance (hip pitch -20 deg, knee +40 deg, ankle pitch -20 deg: the torso stays upright and the
 # ankles stay under the hips), left arm hanging down, right arm in a guard: arm forward, elbow
-# slightly bent so that the fist tip is at x = 0.21 m in the torso frame (METHOD.md 5, q) at the
-# shoulder's height. The two right-arm angles are solved in
-# ``_guard_arm`` and checked by tests/test_robot.py.
+# slightly bent so that the fist tip is at x = 0.21 m in the torso frame (docs/method.md 5, q)
+# at the shoulder's height. The two right-arm angles are solved in ``_guard_arm`` and checked by
+# tests/test_robot.py.
 _KNEE = math.radians(40.0)
 
 
 def _guard_arm(x_fist: float = 0.21, dz: float = 0.0) -> tuple[float, float]:
     """Right shoulder pitch and elbow [rad] putting the fist tip at torso x, shoulder z + dz."""
-    upper, fore = 0.101, 0.148  # shoulder->elbow, elbow->fist tip [m] (HOAP2_DATA 5.4)
+    # shoulder->elbow, elbow->fist tip [m]: urdf/hoap2_params.json, derived.geometry
+    # (upper_arm_length 0.101; forearm_length 0.1 + hand_tip_beyond_wrist 0.048)
+    upper, fore = 0.101, 0.148
     sx, sz = -0.034, 0.0
     tx, tz = x_fist - sx, dz - sz
     d = math.hypot(tx, tz)
@@ -339,8 +366,66 @@ HOAP2_STANDING: dict[str, float] = {
     "r_shoulder_pitch": _R_SHOULDER,
     "r_elbow": _R_ELBOW,
 }
-# Sole plate 0.094 x 0.062 m centred on the sole frame (HOAP2_DATA 5.3).
+# Sole plate 0.094 x 0.062 m centred on the sole frame (urdf/hoap2_params.json, sole_plate_size).
 HOAP2_SOLE = SoleRect.centred(0.094, 0.062)
+
+
+#: |q| at or above this [rad] is refused: no joint winds that far, and such values overflow
+MAX_JOINT_ANGLE = 1e6
+
+
+def check_inertials(root: ET.Element, path: Path) -> None:
+    """Every ``<inertial>`` of the URDF: a finite mass >= 0 and a finite, positive semi-definite
+    inertia tensor (0 is a point mass), and no inertia without mass.
+
+    A link without ``<inertial>``, or with mass 0 and a zero tensor, is a frame. Pinocchio would
+    take a negative or NaN mass silently (a wrong total mass and CoM), so the file is checked
+    first; :class:`ModelError` names the link and the bad value.
+    """
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name", "?")
+        mass_el = inertial.find("mass")
+        given = None if mass_el is None else mass_el.get("value")
+        try:
+            mass = float(given) if given is not None else math.nan
+        except ValueError:
+            mass = math.nan
+        if not (math.isfinite(mass) and mass >= 0.0):
+            raise ModelError(
+                f"link {name!r} of {path.name}: mass {given!r} must be a finite number >= 0 kg"
+            )
+        el = inertial.find("inertia")
+        try:
+            v = (
+                {k: float(el.get(k, "0")) for k in keys}
+                if el is not None
+                else dict.fromkeys(keys, 0.0)
+            )
+        except ValueError as exc:
+            raise ModelError(f"link {name!r} of {path.name}: inertia: {exc}") from None
+        inertia = np.array(
+            [
+                [v["ixx"], v["ixy"], v["ixz"]],
+                [v["ixy"], v["iyy"], v["iyz"]],
+                [v["ixz"], v["iyz"], v["izz"]],
+            ]
+        )
+        finite = bool(np.all(np.isfinite(inertia)))
+        scale = float(np.abs(inertia).max()) if finite else 0.0
+        if not finite or np.linalg.eigvalsh(inertia).min() < -1e-12 * max(scale, 1e-12):
+            raise ModelError(
+                f"link {name!r} of {path.name}: the inertia tensor {v} must be finite and "
+                "positive semi-definite"
+            )
+        if mass == 0.0 and scale > 0.0:
+            raise ModelError(
+                f"link {name!r} of {path.name}: an inertia tensor {v} with mass 0: give the "
+                "mass, or drop the tensor for a frame link"
+            )
 
 
 def load_hoap2(urdf: str | Path | None = None) -> Robot:

@@ -1,4 +1,4 @@
-"""Kimura & Kobayashi actor-critic with an eligibility trace (METHOD.md section 6).
+"""Kimura & Kobayashi actor-critic with an eligibility trace (docs/method.md section 6).
 
 Per transition ``(x, a, r, x')`` with features ``phi = phi(x)``, ``phi' = phi(x')``:
 

@@ -1,4 +1,4 @@
-"""The ball-punch episode (METHOD.md 4-5): world + balance controller + a CoM-velocity policy.
+"""The ball-punch episode (docs/method.md 4-5): world + balance controller + a CoM-velocity policy.
 
 :class:`PunchEnv` is the environment the learner trains in. Its interface is the small one that
 ``hoapcom.learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state,

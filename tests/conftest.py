@@ -11,10 +11,12 @@ import pytest
 from hoapcom.robot import Robot, SoleRect, load_hoap2
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+
+# The robots are loaded once for the whole test package (``scope="package"`` on this, the
+# top-level package's conftest) and never modified by the tests.
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def hoap2() -> Robot:
     return load_hoap2()
 
@@ -23,7 +25,7 @@ def _erd_urdf(name: str) -> Path:
     return Path(erd.load(name).urdf)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def talos() -> Robot:
     return Robot.from_urdf(
         _erd_urdf("talos"),
@@ -33,7 +35,7 @@ def talos() -> Robot:
     )
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def romeo() -> Robot:
     return Robot.from_urdf(
         _erd_urdf("romeo"),

@@ -167,6 +167,70 @@ def test_malformed_urdf(tmp_path) -> None:
         load_hoap2(p)
 
 
+def _torso_inertial(urdf: str, mass: str | None = None, ixx: str | None = None) -> str:
+    """The HOAP-2 URDF with the torso's mass or ixx replaced."""
+    import re as _re
+
+    head, rest = urdf.split('<link name="torso">', 1)
+    body, tail = rest.split("</link>", 1)
+    if mass is not None:
+        body = _re.sub(r'<mass value="[^"]*"', f'<mass value="{mass}"', body, count=1)
+    if ixx is not None:
+        body = _re.sub(r'ixx="[^"]*"', f'ixx="{ixx}"', body, count=1)
+    return head + '<link name="torso">' + body + "</link>" + tail
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"mass": "-1.0"}, {"mass": "nan"}, {"mass": "0"}, {"ixx": "nan"}, {"ixx": "-0.1"}],
+)
+def test_invalid_inertials_are_refused_naming_the_link(hoap2: Robot, tmp_path, change) -> None:
+    """Pinocchio alone would load these: -1 kg gives 3.7 kg in total, NaN drops the torso."""
+    p = tmp_path / "hoap2.urdf"
+    p.write_text(_torso_inertial(hoap2.urdf_path.read_text(), **change))
+    assert p.read_text() != hoap2.urdf_path.read_text()
+    with pytest.raises(ModelError, match="link 'torso'"):
+        load_hoap2(p)
+
+
+def test_feet_and_soles_are_checked(hoap2: Robot) -> None:
+    rect = SoleRect.centred(0.1, 0.06)
+    for feet in (("l_sole", "l_sole"), ("l_sole", "r_sole", "r_sole")):
+        with pytest.raises(ModelError, match="feet="):
+            Robot.from_urdf(hoap2.urdf_path, feet=feet, hand="r_fist", sole_rects=rect)
+    with pytest.raises(ModelError, match="sole_rects="):
+        Robot.from_urdf(hoap2.urdf_path, feet=("l_sole", "r_sole"), hand="r_fist", sole_rects=None)
+
+
+@pytest.mark.parametrize(
+    "q, what",
+    [
+        (0.3, "shape"),  # a scalar would be copied to every joint
+        ("complex", "complex"),
+        ("huge", r"1e\+06 rad or more"),  # was blamed on base_quaternion
+        ("huge_negative", r"1e\+06 rad or more"),
+    ],
+)
+def test_bad_joint_vectors_name_the_problem(hoap2: Robot, q, what: str) -> None:
+    n = hoap2.n
+    q = {
+        "complex": hoap2.standing + 0.1j,
+        "huge": np.full(n, 1e300),
+        "huge_negative": np.full(n, -1e7),
+    }.get(q, q)
+    with np.errstate(over="ignore"), pytest.raises(ConfigurationError, match=what):
+        Kinematics(hoap2).update(q)
+
+
+def test_a_frame_index_out_of_range_is_refused(hoap2: Robot) -> None:
+    kin = Kinematics(hoap2).update(hoap2.standing)
+    last = hoap2.model.nframes - 1
+    assert np.array_equal(kin.position(last), kin.data.oMf[last].translation)
+    for bad in (10**6, -1, hoap2.model.nframes):
+        with pytest.raises(FrameNotFound, match="out of range"):
+            kin.position(bad)
+
+
 def test_unknown_frame_and_joint(hoap2: Robot) -> None:
     with pytest.raises(FrameNotFound, match="l_foot_tip"):
         Robot.from_urdf(

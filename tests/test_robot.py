@@ -1,4 +1,4 @@
-"""The HOAP-2 URDF against the data sheet (HOAP2_DATA.md, hoap2_params.json)."""
+"""The HOAP-2 URDF against its data sheet ``urdf/hoap2_params.json`` (docs/robot.md)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import pytest
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import HOAP2_GROUPS, Robot
 
-from .conftest import REPO, SHARED
+from .conftest import REPO
 
-PARAMS = SHARED / "hoap2" / "hoap2_params.json"
+PARAMS = REPO / "urdf" / "hoap2_params.json"
 
 
 def test_counts_and_mass(hoap2: Robot) -> None:
@@ -34,7 +34,8 @@ def test_zero_pose_com_height(hoap2: Robot) -> None:
     sole_z = kin.position("l_sole")[2]
     assert abs(kin.position("r_sole")[2] - sole_z) < 1e-12
     assert abs((kin.com[2] - sole_z) - 0.290) < 0.003
-    # sheet section 7: CoM in the root frame (-0.0162, 0.0004, -0.0051); root 0.2955 m above sole
+    # the sheet's derived.poses.zero: CoM in the root frame (-0.0162, 0.0004, -0.0051), root
+    # 0.2955 m above the sole
     np.testing.assert_allclose(kin.com, [-0.01618, 0.00036, -0.00511], atol=2e-4)
     assert abs(-sole_z - 0.2955) < 1e-9
 
@@ -47,7 +48,6 @@ def test_arms_down_com_height(hoap2: Robot) -> None:
     assert abs(kin.com[2] - kin.position("l_sole")[2] - 0.2765) < 0.002
 
 
-@pytest.mark.skipif(not PARAMS.is_file(), reason="needs ../shared/hoap2/hoap2_params.json")
 def test_limits_match_sheet(hoap2: Robot) -> None:
     sheet = {j["name"]: j for j in json.loads(PARAMS.read_text())["joints"]}
     for i, name in enumerate(hoap2.joint_names):
@@ -61,15 +61,29 @@ def test_limits_match_sheet(hoap2: Robot) -> None:
     assert actuated == set(hoap2.joint_names)
 
 
-@pytest.mark.skipif(not PARAMS.is_file(), reason="needs ../shared/hoap2/hoap2_params.json")
 def test_committed_urdf_is_generator_output(tmp_path) -> None:
+    """The generator with its default sheet (the repository's own) writes the committed URDF."""
+    out = tmp_path / "hoap2.urdf"
+    subprocess.run(
+        [sys.executable, str(REPO / "tools" / "make_hoap2_urdf.py"), "--out", str(out)],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,  # the default path does not depend on the working directory
+    )
+    assert out.read_text() == (REPO / "urdf" / "hoap2.urdf").read_text()
+
+
+def test_generator_reads_another_sheet(tmp_path) -> None:
+    """``--params`` points the generator at another copy of the sheet."""
+    sheet = tmp_path / "sheet.json"
+    sheet.write_text(PARAMS.read_text())
     out = tmp_path / "hoap2.urdf"
     subprocess.run(
         [
             sys.executable,
             str(REPO / "tools" / "make_hoap2_urdf.py"),
             "--params",
-            str(PARAMS),
+            str(sheet),
             "--out",
             str(out),
         ],

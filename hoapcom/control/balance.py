@@ -1,4 +1,4 @@
-"""The whole-body balance-and-punch controller of the paper (METHOD.md 3), one tick at a time.
+"""The whole-body balance-and-punch controller of the paper (docs/method.md 3), one tick at a time.
 
 Chain per control tick (period ``dt``):
 
@@ -6,9 +6,10 @@ Chain per control tick (period ``dt``):
    outer loop ``K_C`` that holds the CoM; y always the outer loop) -> objective ZMP ``p_obj``,
    clamped to the support polygon.
 2. ZMP compensation (eq. 3-6): ``p_obj`` -> CoM offset ``dr`` and CoM velocity command.
-3. Redundancy resolution (eq. 12-15, 24; the QP of METHOD 3.5 by default): CoM velocity relative
-   to both feet plus feet kept flat (level 1), right-fist punch in the null space (level 2).
-4. Integrate ``q_dot`` into joint targets for the position servos (METHOD 3.6).
+3. Redundancy resolution (eq. 12-15, 24; the QP of docs/method.md 3.5 by default): CoM velocity
+   relative to both feet plus feet kept flat (level 1), right-fist punch in the null space
+   (level 2).
+4. Integrate ``q_dot`` into joint targets for the position servos (docs/method.md 3.6).
 
 The controller runs on its *reference model*: the joint targets it integrates, with both feet
 fixed at their initial world poses. CoM position and velocity fed to the PID are the model's

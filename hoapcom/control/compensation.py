@@ -1,4 +1,4 @@
-"""ZMP compensation: from an objective ZMP to a CoM velocity command (METHOD 3.3, eq. 3-6).
+"""ZMP compensation: from an objective ZMP to a CoM velocity command (docs/method.md 3.3, eq. 3-6).
 
 Derivation (per horizontal axis, cart-table / LIP model, flat floor). For a CoM at x with height
 ``h = z_com - z_zmp`` above the ZMP plane and total vertical force ``f_z = M (g + z_ddot)``, the
@@ -37,7 +37,7 @@ __all__ = ["ZmpCompensationConfig", "ZmpCompensator"]
 class ZmpCompensationConfig(Config):
     """Options of :class:`ZmpCompensator`.
 
-    ``measured_zmp_gain`` g (choose, METHOD 3.3: "a small measured-ZMP correction on top is an
+    ``measured_zmp_gain`` g (choose, docs/method.md 3.3: "a small measured-ZMP correction on top is an
     option, default off"): the compensator aims at ``p_obj + g (p_obj - p_meas)`` instead of
     ``p_obj``. If the real ZMP misses the model's by a slowly varying bias ``delta`` (unmodelled
     limb dynamics, a model-mass error), the tracking error shrinks from ``delta`` to

@@ -1,4 +1,4 @@
-"""Inverted-pendulum PID: from a CoM velocity reference to an objective ZMP (METHOD 3.2).
+"""Inverted-pendulum PID: from a CoM velocity reference to an objective ZMP (docs/method.md 3.2).
 
 Pendulum (linear inverted pendulum, LIP) per horizontal axis: ``x_ddot = w^2 (x - p)``.
 Outer loop (eq. 11, corrected): ``v_ref = K_C (x_ref - x)``.
@@ -47,7 +47,7 @@ def capture_point(x: float, v: float, height: float, g: float = GRAVITY) -> floa
 
 
 def is_stable(k_p: float, k_i: float, k_d: float, omega2: float) -> bool:
-    """Routh–Hurwitz test of the LIP + PID closed loop (METHOD 3.2).
+    """Routh–Hurwitz test of the LIP + PID closed loop (docs/method.md 3.2).
 
     ``s^3 + w^2 K_D s^2 + w^2 (K_P - 1) s + w^2 K_I`` is Hurwitz iff
     ``K_D > 0, K_P > 1, K_I > 0`` and ``w^2 K_D (K_P - 1) > K_I``.
@@ -62,7 +62,7 @@ def is_stable(k_p: float, k_i: float, k_d: float, omega2: float) -> bool:
 
 
 def closed_loop_poles(k_p: float, k_i: float, k_d: float, omega2: float) -> np.ndarray:
-    """Roots of the continuous closed-loop polynomial (METHOD 3.2), for documentation and checks.
+    """Roots of the continuous closed-loop polynomial (docs/method.md 3.2), for documentation and checks.
 
     Args: as :func:`is_stable` (k_p -, k_i 1/s, k_d s, omega2 s^-2).
 
@@ -83,7 +83,7 @@ def stability_margin(k_p: float, k_i: float, k_d: float, omega2: float) -> float
 @document
 @dataclass(frozen=True)
 class PendulumPidConfig(Config):
-    """Gains and limits of :class:`InvertedPendulumPid`; defaults are METHOD 3.2's values.
+    """Gains and limits of :class:`InvertedPendulumPid`; defaults are docs/method.md 3.2's values.
 
     The PID gains are constant (eq. 10 of the paper has constant gains); ``omega2`` is used only
     to check stability at construction (``check_stability``). With the defaults the loop stays

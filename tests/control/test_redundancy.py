@@ -1,10 +1,10 @@
-"""Tests of hoapcom.control.redundancy: closed form (METHOD 3.4) and the equivalent QP (3.5).
+"""Tests of hoapcom.control.redundancy: the closed form (docs/method.md 3.4) and its QP (3.5).
 
 Random full-row-rank matrices of the robot's shapes (n = 21 joints, a 12-row CoM/feet task, a
 3-row fist task); no robot model. Two scales: "unit" (N(0, 1) entries, the harder conditioning
 for the QP since the fist task's singular values are ~300x lam2) and "robot" (position rows
 ~0.1 m/rad like the HOAP-2's ~0.1 m links). The stretched-arm tests use the HOAP-2 right arm's
-own geometry (HOAP2_DATA.md), written out here in a few lines.
+own geometry (urdf/hoap2_params.json), written out here in a few lines.
 """
 
 from __future__ import annotations
@@ -388,7 +388,7 @@ def test_singular_secondary_task_needs_damping(eps: float) -> None:
     assert np.max(np.abs(qq - q)) < 1e-5 * max(1.0, np.max(np.abs(q)))
 
 
-# HOAP-2 right arm (HOAP2_DATA.md): shoulder pitch (y), roll (z), yaw (x), elbow (y); elbow
+# HOAP-2 right arm (urdf/hoap2_params.json): shoulder pitch (y), roll (z), yaw (x), elbow (y); elbow
 # 0.101 m from the shoulder, fist tip 0.249 m from it with the arm straight.
 _ARM_AXES = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float)
 

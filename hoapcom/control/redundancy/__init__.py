@@ -13,7 +13,7 @@ Tasks, for the robot (n = 21 joints):
 * level 2 (soft, in the null space of level 1): ``J2 q_dot = v2`` with ``J2 = J_ra`` (3, 21),
   ``v2`` the fist velocity command (3,) m/s, world-aligned.
 
-Weight convention (METHOD 3.4; the paper's numbers read consistently only this way):
+Weight convention (docs/method.md 3.4; the paper's numbers read consistently only this way):
 
 * ``mobility_primary`` holds the diagonal of ``W1^-1`` (a *mobility*: large = the joint moves
   freely). Paper: 0.01 on the right-arm joints, 1.0 elsewhere, so the CoM task barely uses the arm.

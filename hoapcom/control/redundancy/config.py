@@ -23,7 +23,7 @@ import qpsolvers
 from hoapcom.configs import Config, document, setting
 from hoapcom.errors import ConfigError
 
-# Paper values (METHOD 3.4), mapped onto this module's convention.
+# Paper values (docs/method.md 3.4), mapped onto this module's convention.
 PAPER_ARM_MOBILITY = 0.01  # entry of W1^-1 on the right-arm joints (CoM controller)
 PAPER_BODY_MOBILITY = 1.0  # entry of W1^-1 elsewhere
 PAPER_BODY_COST = 3.0  # entry of W2 on the "body joints" = every non-right-arm joint (arm task)
@@ -63,7 +63,7 @@ def _osqp_major() -> int:
 @document
 @dataclass(frozen=True)
 class RedundancyConfig(Config):
-    """Weights, damping and solver choice of :class:`RedundancySolver` (METHOD 3.4-3.5).
+    """Weights, damping and solver choice of :class:`RedundancySolver` (docs/method.md 3.4-3.5).
 
     Convention: ``mobility_primary[i]`` is the i-th diagonal entry of ``W1^-1`` (mobility of joint
     i in the CoM/feet task), ``cost_secondary[i]`` the i-th diagonal entry of ``W2`` (cost of

@@ -50,7 +50,7 @@ def _cholesky(S: np.ndarray, what: str, damped: bool) -> np.ndarray:
 
 
 class RedundancySolver:
-    """Joint velocities for the two-level task hierarchy of METHOD 3.4-3.5.
+    """Joint velocities for the two-level task hierarchy of docs/method.md 3.4-3.5.
 
     One instance per robot: it caches the weight vectors, counts solves and fallbacks, and keeps
     the last tick for :meth:`status`. Not thread-safe.
