@@ -4,10 +4,18 @@ One :class:`World` owns one PyBullet client (``DIRECT`` by default, ``GUI`` on r
 once; :meth:`World.reset` restores a saved, settled standing state without reloading anything, so
 every episode starts from the same state bit for bit.
 
-Only the contacts that matter are computed (collision groups, filtered in the broadphase):
-soles-floor, and right fist/forearm-ball. A fall is detected from the CoM
-(``hoapcom.sim.episode``), not
-from contacts, so no other pair is needed.
+Only the links that can touch something have a collision shape: the soles (against the floor)
+and the right forearm and hand (against the ball). The robot's URDF is loaded with every other
+link's ``<collision>`` removed, so Bullet neither updates their bounding boxes nor tests them in
+the broadphase; the mass properties come from the URDF's ``<inertial>``, so the dynamics are the
+same to the last bit. A fall is detected from the CoM (``hoapcom.sim.episode``), not from
+contacts, so no other pair is needed. Collision groups then pick the pairs among the shapes that
+remain: soles-floor, and striker-ball once the ball is released.
+
+Bullet keeps a few engine settings in process-global variables, shared by every PyBullet client
+of the process (:data:`PROCESS_GLOBALS`); each world sets them at construction and again at
+every :meth:`World.restore`, so what another client of the process set cannot change its
+episodes.
 
 Longer than 400 lines: the one class that makes every PyBullet call of the project
 (set-up, stepping, sensing, the ball holder).
@@ -16,7 +24,11 @@ Longer than 400 lines: the one class that makes every PyBullet call of the proje
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -27,8 +39,47 @@ from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot, load_hoap2
 
 # collision groups (bit masks)
-_FLOOR, _SOLE, _STRIKER, _BALL, _NONE = 1, 2, 4, 8, 16
+_FLOOR, _SOLE, _STRIKER, _BALL = 1, 2, 4, 8
 _STRIKER_LINKS = ("r_forearm", "r_hand")
+
+#: Bullet's engine settings that live in process-global variables rather than in a client's
+#: world, with the values every World uses (Bullet's defaults). ``contactBreakingThreshold``
+#: [m] (``gContactBreakingThreshold``) widens every bounding box and decides when a contact
+#: point is dropped; the punch is sensitive to it (0.001 instead of 0.02 gives a hold momentum
+#: 34 % higher). ``enableFileCaching`` only caches mesh files (this model has none). Every other
+#: ``setPhysicsEngineParameter`` option is stored per client (``maxNumCmdPer1ms`` is ignored), so
+#: a new client starts from Bullet's defaults whatever other clients set.
+PROCESS_GLOBALS: dict[str, float | int] = {"contactBreakingThreshold": 0.02, "enableFileCaching": 1}
+#: ``setInternalSimFlags`` is process-global too (experimental GUI and deformable flags): 0.
+INTERNAL_SIM_FLAGS = 0
+
+
+def set_process_globals(client: int) -> None:
+    """Set Bullet's process-global engine settings (:data:`PROCESS_GLOBALS`) through ``client``.
+
+    They are shared by every client of the process, so this also sets them for the others.
+    """
+    pb.setPhysicsEngineParameter(**PROCESS_GLOBALS, physicsClientId=client)
+    pb.setInternalSimFlags(INTERNAL_SIM_FLAGS, physicsClientId=client)
+
+
+def contact_only_urdf(urdf_path: Path, keep: tuple[str, ...]) -> str:
+    """The URDF text of ``urdf_path`` with every ``<collision>`` removed except those of the
+    links named in ``keep``; relative mesh file names are made absolute."""
+    root = ET.parse(urdf_path).getroot()
+    names = {link.get("name") for link in root.iter("link")}
+    missing = sorted(set(keep) - names)
+    if missing:
+        raise RuntimeError(f"{urdf_path.name} has no link named {missing}")
+    for link in root.iter("link"):
+        if link.get("name") not in keep:
+            for col in link.findall("collision"):
+                link.remove(col)
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename")
+        if fn and "://" not in fn and not os.path.isabs(fn):
+            mesh.set("filename", str((urdf_path.parent / fn).resolve()))
+    return ET.tostring(root, encoding="unicode")
 
 
 @dataclass
@@ -76,6 +127,7 @@ class World:
             collisionFilterMode=0,
             physicsClientId=c,
         )
+        set_process_globals(c)
         self._force_scale = float(bullet_sub)  # contact forces are reported / numSubSteps
         # floor
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
@@ -94,27 +146,20 @@ class World:
         q0 = self.robot.standing
         self.kin.update(q0)
         sole_z = self.kin.position(self.robot.feet[0])[2]
-        self.body = pb.loadURDF(
-            str(self.robot.urdf_path),
-            [0.0, 0.0, -sole_z],
-            [0, 0, 0, 1],
-            flags=pb.URDF_USE_INERTIA_FROM_FILE,
-            physicsClientId=c,
-        )
+        self.contact_links = (*self.robot.feet, *_STRIKER_LINKS)
+        self.body = self._load_robot([0.0, 0.0, -sole_z])
         self._index_joints()
         for j, i in zip(self.joint_ids, self.joint_order, strict=True):
             pb.resetJointState(self.body, j, q0[i], physicsClientId=c)
-        for link in range(-1, pb.getNumJoints(self.body, physicsClientId=c)):
-            name = self.link_names[link]
-            if name in self.robot.feet:
+        # in link order (the order Bullet's broadphase re-adds them in)
+        for link in sorted(self.link_index[n] for n in self.contact_links):
+            if self.link_names[link] in self.robot.feet:
                 group, mask = _SOLE, _FLOOR
                 pb.changeDynamics(
                     self.body, link, lateralFriction=cfg.floor_friction, physicsClientId=c
                 )
-            elif name in _STRIKER_LINKS:
-                group, mask = _STRIKER, _BALL
             else:
-                group, mask = _NONE, 0
+                group, mask = _STRIKER, _BALL
             pb.setCollisionFilterGroupMask(self.body, link, group, mask, physicsClientId=c)
         self._sole_links = (
             self.link_index[self.robot.feet[0]],
@@ -167,6 +212,23 @@ class World:
         self._snapshot = pb.saveState(physicsClientId=c)
 
     # -- set-up helpers -------------------------------------------------------------------------
+    def _load_robot(self, position: list[float]) -> int:
+        """Load the robot's URDF with collision shapes on :attr:`contact_links` only."""
+        text = contact_only_urdf(Path(self.robot.urdf_path), self.contact_links)
+        fd, tmp = tempfile.mkstemp(prefix="hoap2_contact_", suffix=".urdf")
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            return pb.loadURDF(
+                tmp,
+                position,
+                [0, 0, 0, 1],
+                flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=self.client,
+            )
+        finally:
+            os.unlink(tmp)
+
     def pd_damping(self) -> np.ndarray:
         """Per-joint servo damping (n,) N m s/rad: ``2 zeta sqrt(kp I_i)``.
 
@@ -263,8 +325,10 @@ class World:
         return (pb.saveState(physicsClientId=self.client), self.t, self.ball_released)
 
     def restore(self, snapshot: tuple[int, float, bool]) -> None:
-        """Return to a :meth:`save` snapshot, including the ball's collision state."""
+        """Return to a :meth:`save` snapshot, including the ball's collision state; sets the
+        process-global engine settings again (:data:`PROCESS_GLOBALS`)."""
         sid, t, released = snapshot
+        set_process_globals(self.client)  # another client of the process may have changed them
         pb.restoreState(sid, physicsClientId=self.client)
         mask = _STRIKER if released else 0
         pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, mask, physicsClientId=self.client)
