@@ -40,7 +40,7 @@ def measured_zmp(
     min_force: float = DEFAULT_MIN_FORCE,
     out: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """Centre of pressure of contact normal forces on flat ground: the measured ZMP (docs/method.md 3.1).
+    """Centre of pressure of contact normal forces on flat ground, the measured ZMP (method 3.1).
 
     ``p = sum_i f_z,i c_i / sum_i f_z,i``; the contact heights (z) are ignored (flat floor).
 

@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from hoapcom.errors import ConfigurationError, FrameNotFound, JointNotFound, ModelError
+from hoapcom.inertials import check_inertials
 
 #: Gravity [m/s^2], the one value the controller's models (the pendulum, the ZMP compensation's
 #: weight, the capture point) and the simulated world (hoapcom.sim.world) share.
@@ -372,60 +373,6 @@ HOAP2_SOLE = SoleRect.centred(0.094, 0.062)
 
 #: |q| at or above this [rad] is refused: no joint winds that far, and such values overflow
 MAX_JOINT_ANGLE = 1e6
-
-
-def check_inertials(root: ET.Element, path: Path) -> None:
-    """Every ``<inertial>`` of the URDF: a finite mass >= 0 and a finite, positive semi-definite
-    inertia tensor (0 is a point mass), and no inertia without mass.
-
-    A link without ``<inertial>``, or with mass 0 and a zero tensor, is a frame. Pinocchio would
-    take a negative or NaN mass silently (a wrong total mass and CoM), so the file is checked
-    first; :class:`ModelError` names the link and the bad value.
-    """
-    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        name = link.get("name", "?")
-        mass_el = inertial.find("mass")
-        given = None if mass_el is None else mass_el.get("value")
-        try:
-            mass = float(given) if given is not None else math.nan
-        except ValueError:
-            mass = math.nan
-        if not (math.isfinite(mass) and mass >= 0.0):
-            raise ModelError(
-                f"link {name!r} of {path.name}: mass {given!r} must be a finite number >= 0 kg"
-            )
-        el = inertial.find("inertia")
-        try:
-            v = (
-                {k: float(el.get(k, "0")) for k in keys}
-                if el is not None
-                else dict.fromkeys(keys, 0.0)
-            )
-        except ValueError as exc:
-            raise ModelError(f"link {name!r} of {path.name}: inertia: {exc}") from None
-        inertia = np.array(
-            [
-                [v["ixx"], v["ixy"], v["ixz"]],
-                [v["ixy"], v["iyy"], v["iyz"]],
-                [v["ixz"], v["iyz"], v["izz"]],
-            ]
-        )
-        finite = bool(np.all(np.isfinite(inertia)))
-        scale = float(np.abs(inertia).max()) if finite else 0.0
-        if not finite or np.linalg.eigvalsh(inertia).min() < -1e-12 * max(scale, 1e-12):
-            raise ModelError(
-                f"link {name!r} of {path.name}: the inertia tensor {v} must be finite and "
-                "positive semi-definite"
-            )
-        if mass == 0.0 and scale > 0.0:
-            raise ModelError(
-                f"link {name!r} of {path.name}: an inertia tensor {v} with mass 0: give the "
-                "mass, or drop the tensor for a frame link"
-            )
 
 
 def load_hoap2(urdf: str | Path | None = None) -> Robot:

@@ -37,8 +37,8 @@ __all__ = ["ZmpCompensationConfig", "ZmpCompensator"]
 class ZmpCompensationConfig(Config):
     """Options of :class:`ZmpCompensator`.
 
-    ``measured_zmp_gain`` g (choose, docs/method.md 3.3: "a small measured-ZMP correction on top is an
-    option, default off"): the compensator aims at ``p_obj + g (p_obj - p_meas)`` instead of
+    ``measured_zmp_gain`` g (choose, docs/method.md 3.3: "a small measured-ZMP correction on top
+    is an option, default off"): the compensator aims at ``p_obj + g (p_obj - p_meas)`` instead of
     ``p_obj``. If the real ZMP misses the model's by a slowly varying bias ``delta`` (unmodelled
     limb dynamics, a model-mass error), the tracking error shrinks from ``delta`` to
     ``delta / (1 + g)``. The measurement is one tick old, so the correction obeys

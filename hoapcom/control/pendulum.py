@@ -62,7 +62,7 @@ def is_stable(k_p: float, k_i: float, k_d: float, omega2: float) -> bool:
 
 
 def closed_loop_poles(k_p: float, k_i: float, k_d: float, omega2: float) -> np.ndarray:
-    """Roots of the continuous closed-loop polynomial (docs/method.md 3.2), for documentation and checks.
+    """Roots of the continuous closed-loop polynomial (docs/method.md 3.2), for docs and checks.
 
     Args: as :func:`is_stable` (k_p -, k_i 1/s, k_d s, omega2 s^-2).
 
