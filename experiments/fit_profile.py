@@ -22,7 +22,7 @@ the same data, so 1 round is enough).
 The best round's weights (highest momentum among the fitted policies that neither fall nor
 jump nor tilt a foot more than ``--max-tilt`` degrees, default 2: the "feet flat" line of
 docs/reproduction.md) are written as ``OUT_DIR/seed_N/checkpoint.npz`` for each seed: the
-template run's checkpoint of that seed (default ``docs/results/repro``: same features, same
+template run's checkpoint of that seed (default ``docs/results/paper``: same features, same
 scaling, its critic weights) with theta replaced. ``--init-from OUT_DIR`` of ``hoapcom.train``
 starts learning from it, and ``python -m hoapcom.evaluate --policy OUT_DIR/seed_0/checkpoint.npz``
 plays it. One JSON line per round is appended to ``OUT_DIR/rounds.jsonl``.
@@ -55,7 +55,7 @@ from hoapcom.app.sources import add_config_arguments, load_run_config, parse_see
 ap = argparse.ArgumentParser(prog="python experiments/fit_profile.py")
 ap.add_argument("out", type=Path, help="folder for seed_N/checkpoint.npz and rounds.jsonl")
 ap.add_argument("spec", help="a time-only hoapcom.sim.policies.parse_policy spec")
-ap.add_argument("--template", type=Path, default=Path("docs/results/repro"), metavar="RUN")
+ap.add_argument("--template", type=Path, default=Path("docs/results/paper"), metavar="RUN")
 ap.add_argument("--seeds", default="0-4", help="seeds to write checkpoints for (default 0-4)")
 ap.add_argument("--fit", choices=("box", "trajectory"), default="box", help="see above")
 ap.add_argument("--rounds", type=int, default=1, help="fit-and-play rounds (default 1)")

@@ -19,7 +19,7 @@ from .conftest import REPO
 # package name -> folder (sim/ and learn/ install as hoapcom.sim and hoapcom.learn)
 ROOTS = {"hoapcom": REPO / "hoapcom", "hoapcom.sim": REPO / "sim", "hoapcom.learn": REPO / "learn"}
 ENTRY = {"hoapcom.train", "hoapcom.evaluate", "hoapcom.figures", "hoapcom.compare"}
-ENTRY |= {"hoapcom.robustness", "hoapcom.entry"}
+ENTRY |= {"hoapcom.robustness", "hoapcom.entry", "hoapcom.sweep"}
 MAX_LINES = 400
 
 

@@ -13,7 +13,7 @@ training episodes that fell or jumped, the largest heel tilt of the final polici
 time, and, if the run folder has a ``robustness/`` folder (``python -m hoapcom.robustness``),
 how many of those perturbed plays stood. Writes ``OUT_DIR/comparison.md`` (the table),
 ``OUT_DIR/comparison.json`` (every number in it) and ``OUT_DIR/learning_curves.{png,pdf}``
-(one panel per run, episodes on x).
+(one panel per run, episodes on x; a 300-dpi PNG and a PDF).
 """
 
 from __future__ import annotations
@@ -29,7 +29,14 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.config import RunConfig
-from hoapcom.app.figures import moving_average, read_metrics
+from hoapcom.app.figures import (
+    average_label,
+    integer_ticks,
+    moving_average,
+    plot_window,
+    read_metrics,
+    save_figure,
+)
 from hoapcom.app.summary import RATIO_MILESTONES
 
 
@@ -57,8 +64,22 @@ def run_row(run: Path) -> dict[str, Any]:
     moms = [float(finals[s]["outcome"]["momentum"]) for s in seeds]
     stood = sum(_stood(finals[s]["outcome"]) for s in seeds)
     tilts = [finals[s]["outcome"]["foot_tilt_max_deg"] for s in seeds]
-    rob = _robustness(run)
+    rob = _robustness(run, "checkpoint")
     episodes = int(summary["training_episodes_total"]) // len(seeds)
+    best = summary.get("best_evaluated_policy") or {}
+    best_row = None
+    if learner.episodic and best.get("momentum_mean") is not None:
+        per = best.get("per_seed") or {}
+        kept = [per[str(s)] for s in seeds if per.get(str(s))]
+        best_row = {
+            "momentum_per_seed": {str(s): (per.get(str(s)) or {}).get("momentum") for s in seeds},
+            "ratio_mean": float(best["momentum_mean"]) / base,
+            "ratio_std": float(best.get("momentum_std") or 0.0) / base,
+            "standing": len(kept),
+            "episode_per_seed": {str(s): (per.get(str(s)) or {}).get("episode") for s in seeds},
+            "foot_tilt_max_deg": max((k["foot_tilt_max_deg"] for k in kept), default=None),
+            "robustness": _robustness(run, "best"),
+        }
     return {
         "run": str(run),
         "learner": kind,
@@ -83,6 +104,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "final_foot_tilt_max_deg": max(t for t in tilts if t is not None),
         "wall_seconds": summary.get("wall_seconds"),
         "robustness": rob,
+        "best_standing_play": best_row,
     }
 
 
@@ -107,10 +129,11 @@ def _first_at(evals: list[dict[str, Any]], base: float, ratio: float) -> int | N
     return None
 
 
-def _robustness(run: Path) -> dict[str, Any] | None:
-    """Counts over ``RUN/robustness/*.jsonl`` (python -m hoapcom.robustness lines), per file."""
+def _robustness(run: Path, policy: str) -> dict[str, Any] | None:
+    """Counts over ``RUN/robustness/*_POLICY.jsonl`` (python -m hoapcom.robustness lines of one
+    policy file, ``checkpoint`` or ``best``), per perturbation."""
     folder = run / "robustness"
-    files = sorted(folder.glob("*.jsonl")) if folder.is_dir() else []
+    files = sorted(folder.glob(f"*_{policy}.jsonl")) if folder.is_dir() else []
     if not files:
         return None
     per: dict[str, list[int]] = {}
@@ -138,34 +161,50 @@ def _hours(s: float | None) -> str:
 def table(rows: list[dict[str, Any]]) -> str:
     """The comparison as a markdown table."""
     head = (
-        "| learner | basis | episodes / seed | ratio (final policies) | standing | "
+        "| policy | basis | episodes / seed | ratio, mean +- std | standing | "
         "episodes to 2.0x | episodes to 2.3x | training falls | largest heel tilt | wall time | "
-        "perturbed plays standing |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "plays standing, nominal + 5 perturbed |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for r in rows:
         rob = r["robustness"]
         robust = "n/a" if rob is None else f"{rob['standing']}/{rob['plays']}"
         share = r["training_fall_or_jump_share"]
+        falls = "n/a" if share is None else f"{100 * share:.1f} %"
         lines.append(
-            f"| {r['learner']} | {r['basis']} | {r['episodes_per_seed']} | "
+            f"| {r['learner']}, final policy | {r['basis']} | {r['episodes_per_seed']} | "
             f"{r['ratio_mean']:.2f}x +- {r['ratio_std']:.2f} | "
             f"{r['finals_standing']}/{len(r['seeds'])} | "
             f"{_fmt_eps(r['episodes_to_ratio']['2.0'])} | "
             f"{_fmt_eps(r['episodes_to_ratio']['2.3'])} | "
-            f"{'n/a' if share is None else f'{100 * share:.1f} %'} | "
+            f"{falls} | "
             f"{r['final_foot_tilt_max_deg']:.2f} deg | {_hours(r['wall_seconds'])} | "
             f"{robust} |"
         )
+        b = r.get("best_standing_play")
+        if b is not None:
+            brob = b["robustness"]
+            brobust = "n/a" if brob is None else f"{brob['standing']}/{brob['plays']}"
+            tilt = "n/a" if b["foot_tilt_max_deg"] is None else f"{b['foot_tilt_max_deg']:.2f} deg"
+            lines.append(
+                f"| {r['learner']}, best standing play | {r['basis']} | "
+                f"{r['episodes_per_seed']} | {b['ratio_mean']:.2f}x +- {b['ratio_std']:.2f} | "
+                f"{b['standing']}/{len(r['seeds'])} | | | {falls} | {tilt} | "
+                f"{_hours(r['wall_seconds'])} | {brobust} |"
+            )
     return head + "\n".join(lines) + "\n"
 
 
-def plot_curves(runs: list[Path], rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
+def plot_curves(
+    runs: list[Path], rows: list[dict[str, Any]], path_stem: Path, window: int | None = None
+) -> list[Path]:
     """One panel per run: the deterministic policy's momentum against training episodes.
 
-    Episodic learners: the mean policy, played every generation. The actor-critic: the
-    50-episode moving average of its training episodes (the paper's Fig. 4 curve), with its
-    deterministic evaluations as markers where the run kept some.
+    Episodic learners: the mean policy, played every generation. The actor-critic: the moving
+    average of its training episodes (the paper's Fig. 4 curve; ``window``, default the run's
+    ``moving_average_window``, as :func:`~hoapcom.app.figures.plot_window` adapts it to the
+    run's length), with its deterministic evaluations as markers where the run kept some.
+    Returns the PNG (300 dpi) and the PDF.
     """
     from hoapcom.app.figures import _pyplot
 
@@ -175,12 +214,16 @@ def plot_curves(runs: list[Path], rows: list[dict[str, Any]], path_stem: Path) -
     for ax, run, row in zip(axes, runs, rows, strict=True):
         base = row["baseline_momentum"]
         curves = []
+        what = "mean policy, every generation"
         for i, s in enumerate(row["seeds"]):
             ev = _evals(run, s)
             if row["learner"] == "actor_critic":
                 m = read_metrics(run / f"seed_{s}" / "metrics.csv")
                 mom = np.array([math.nan if r["momentum"] is None else r["momentum"] for r in m])
-                ma = moving_average(mom, 50)
+                w = window if window is not None else _config(run).moving_average_window
+                w = plot_window(w, len(mom))
+                what = f"training episodes, {average_label(w)}"
+                ma = moving_average(mom, w)
                 ep = np.arange(1, len(ma) + 1)
                 ax.plot(ep, ma / base, lw=0.8, color=f"C{i}", alpha=0.7)
                 if ev:
@@ -207,23 +250,14 @@ def plot_curves(runs: list[Path], rows: list[dict[str, Any]], path_stem: Path) -
         )
         ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
         ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
-        what = (
-            "training episodes, 50-episode average"
-            if row["learner"] == "actor_critic"
-            else "mean policy, every generation"
-        )
         ax.set_title(f"{row['learner']}, {row['basis']} basis\n({what})", fontsize=9)
         ax.set_xlabel("training episodes per seed")
+        integer_ticks(ax.xaxis)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("ball momentum / hold baseline")
+    axes[0].set_ylabel("ball momentum / hold baseline [-]")
     axes[0].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    path_stem.parent.mkdir(parents=True, exist_ok=True)
-    written = []
-    for ext, kw in (("png", {"dpi": 300}), ("pdf", {})):
-        p = path_stem.with_suffix(f".{ext}")
-        fig.savefig(p, **kw)
-        written.append(p)
+    written = list(save_figure(fig, path_stem))
     plt.close(fig)
     return written
 

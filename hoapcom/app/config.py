@@ -272,8 +272,9 @@ class RunConfig(Config):
             if self.task.max_foot_tilt_deg:
                 rule.append(f"heel lift > {self.task.max_foot_tilt_deg:g} deg a fall")
             return (
-                f"{self.episodes_to_train} episodes ({self.generations} generations of "
-                f"{c.population}) x seeds {list(self.seeds)}; {c.kind}{extra}, initial sigma "
+                f"{self.episodes_to_train} episodes ({self.generations} "
+                f"generation{'s' if self.generations != 1 else ''} of {c.population}) x seeds "
+                f"{list(self.seeds)}; {c.kind}{extra}, initial sigma "
                 f"{c.sigma}, {basis}; episode {self.task.episode_length} s"
                 + (f"; {', '.join(rule)}" if rule else "")
             )

@@ -91,7 +91,16 @@ def _parser() -> argparse.ArgumentParser:
         required=True,
         help="hold | constant:V | constant:V@T0-T1 | PATH to a hoapcom.train checkpoint (.npz)",
     )
-    p.add_argument("--out", required=True, help="output folder (summary.json, snapshots.png)")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output folder (summary.json, snapshots.png); not a training run's folder",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the evaluation already in --out (without it an existing one is kept)",
+    )
     p.add_argument(
         "--snapshots",
         action="store_true",
@@ -105,6 +114,27 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
     return p
+
+
+#: files that mark a folder as a training run's (python -m hoapcom.train)
+RUN_FOLDER_MARKERS = ("config.json", "sittings.jsonl", "metrics.csv", ".lock")
+
+
+def check_out_folder(out: Path, overwrite: bool) -> None:
+    """Refuse an ``--out`` that would overwrite a training run or, unasked, an evaluation."""
+    if out.exists() and not out.is_dir():
+        raise EvaluateError(f"--out {out} is a file: give a folder")
+    marks = [m for m in RUN_FOLDER_MARKERS if (out / m).exists()]
+    if marks or any(out.glob("seed_*")):
+        raise EvaluateError(
+            f"--out {out} is a training run's folder ({', '.join(marks) or 'seed_N/'}): an "
+            f"evaluation would replace its summary.json; give a new folder, e.g. {out / 'eval'}"
+        )
+    if (out / "summary.json").exists() and not overwrite:
+        raise EvaluateError(
+            f"--out {out} already holds an evaluation (summary.json): give a new folder, or "
+            "--overwrite to replace it"
+        )
 
 
 def _is_policy_spec(spec: str) -> bool:
@@ -140,11 +170,17 @@ def evaluate(
     overrides: list[str] | tuple[str, ...] = (),
     snapshots: bool = False,
     gui: bool = False,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Run the evaluation and write ``out_dir/summary.json``; returns the summary dict."""
+    """Run the evaluation and write ``out_dir/summary.json``; returns the summary dict.
+
+    ``out_dir`` may not be a training run's folder; an evaluation already there is replaced only
+    with ``overwrite`` (:class:`EvaluateError` otherwise).
+    """
     from hoapcom.sim.policies import parse_policy
 
     out = Path(out_dir)
+    check_out_folder(out, overwrite)
     learner: ActorCritic | DeterministicPolicy | None = None
     ckpt: SeedCheckpoint | None = None
     if _is_policy_spec(policy_spec):
@@ -240,7 +276,7 @@ def _snapshot_strip() -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (0 ok, 2 bad input, 3 checkpoint problem)."""
+    """Entry point; the exit code: 0 ok, 2 bad input, 3 checkpoint or output-folder problem."""
     args = _parser().parse_args(argv)
     try:
         summary = evaluate(
@@ -250,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             overrides=args.overrides,
             snapshots=args.snapshots,
             gui=args.gui,
+            overwrite=args.overwrite,
         )
     except CheckpointError as exc:
         print(f"hoapcom.evaluate: checkpoint error: {exc}", file=sys.stderr)
@@ -257,6 +294,13 @@ def main(argv: list[str] | None = None) -> int:
     except (*USER_ERRORS, LearnError) as exc:  # type: ignore[misc]
         print(f"hoapcom.evaluate: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:  # the output folder: not writable, a file in the way, disk full
+        print(
+            f"hoapcom.evaluate: cannot write to --out {args.out}: {exc.strerror or exc} "
+            f"({exc.filename or args.out}); choose a writable folder with free space",
+            file=sys.stderr,
+        )
+        return EXIT_CHECKPOINT
     except KeyboardInterrupt:
         print("hoapcom.evaluate: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -1,18 +1,26 @@
-"""Learning curves and figures of a training run (matplotlib, Agg backend, PNG).
+"""Learning curves and figures of a training run (matplotlib, Agg backend, PDF + PNG).
 
-- :func:`plot_learning_curve`: the paper's Fig. 4, ball momentum (and return) per episode, the
-  ``window``-episode moving average of each seed, their mean over seeds with the spread
-  (min-max band), the hold baseline as a line.
-- :func:`plot_policy_map`: the paper's Fig. 5, the learned mean action ``mu`` [m/s] over
-  (CoM x [m], t [s]) with the executed deterministic trajectory on it.
-- :func:`make_run_figures`: both for a run folder (``python -m hoapcom.figures RUN_DIR``
-  rebuilds them from the files, e.g. from ``docs/results/``).
+- :func:`plot_learning_curve`: the paper's Fig. 4, ball momentum (and return) per episode, a
+  moving average of each seed (window: :func:`plot_window`), their mean over seeds with the
+  spread (min-max band), the hold baseline as a line.
+- :func:`plot_policy_curve`: an episodic learner's curve, the mean policy's momentum per
+  generation.
+- :func:`plot_policy_map`: the paper's Fig. 5, the learned mean target CoM x velocity [m/s]
+  over (t [s], CoM x [cm]) with the executed deterministic trajectory on it.
+- :func:`plot_trajectory`: one episode's CoM x, commanded CoM velocity and step reward over t.
+- :func:`make_run_figures`: the curve and the maps for a run folder (``python -m
+  hoapcom.figures RUN_DIR`` rebuilds them from the files, e.g. from ``docs/results/``).
+
+Every figure is written twice with the same stem (:func:`save_figure`): a PDF (vector, for a
+paper) and a 300-dpi PNG; the functions return the PNG's path. Axis labels carry physical units;
+titles say what is drawn (which paper figure a plot reproduces is said in the docs' captions).
 
 Also the curve arithmetic shared with ``hoapcom.train``: :func:`moving_average` and
 :func:`episodes_to_converge` (definition in its docstring).
 
-Longer than 400 lines: three kinds of figure (the learning curve, the mean policy's
-curve, the policy map) share the run-folder readers and the plotting set-up.
+Longer than 400 lines: four kinds of figure (the learning curve, the mean policy's
+curve, the policy map, an episode's trajectory) share the run-folder readers and the
+plotting set-up.
 """
 
 from __future__ import annotations
@@ -29,14 +37,24 @@ import numpy as np
 
 __all__ = [
     "CONVERGENCE_DEFINITION",
+    "PNG_DPI",
+    "average_label",
     "episodes_to_converge",
+    "integer_ticks",
     "make_run_figures",
     "moving_average",
     "plot_learning_curve",
+    "plot_policy_curve",
     "plot_policy_map",
+    "plot_trajectory",
+    "plot_window",
     "read_metrics",
+    "save_figure",
     "seed_curves",
 ]
+
+#: resolution of the PNG copy of every figure (the PDF is vector)
+PNG_DPI = 300
 
 CONVERGENCE_DEFINITION = (
     "first episode (1-based count) at which the trailing {window}-episode moving average of the "
@@ -155,6 +173,43 @@ def _pyplot() -> Any:
     return plt
 
 
+def save_figure(fig: Any, path: str | Path) -> tuple[Path, Path]:
+    """Write ``fig`` as ``STEM.png`` (:data:`PNG_DPI`) and ``STEM.pdf``; returns (png, pdf).
+
+    ``path`` may end in ``.png`` or ``.pdf`` (either gives the stem) or be the stem itself.
+    The folder is created; the figure is not closed.
+    """
+    path = Path(path)
+    stem = path.with_suffix("") if path.suffix.lower() in (".png", ".pdf") else path
+    png, pdf = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=PNG_DPI)
+    fig.savefig(pdf)
+    return png, pdf
+
+
+def integer_ticks(axis: Any) -> None:
+    """Ticks on whole numbers only (episodes, generations) on a matplotlib ``axis``."""
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True))
+
+
+def plot_window(window: int, n_episodes: int) -> int:
+    """The moving-average window a curve of ``n_episodes`` is drawn with.
+
+    ``window`` (the run's ``moving_average_window``), but at most a quarter of the run so that
+    the curve keeps its shape; 1 (the raw episodes, no average) when that is below 2.
+    """
+    w = min(int(window), int(n_episodes) // 4)
+    return w if w >= 2 else 1
+
+
+def average_label(window: int) -> str:
+    """What a curve drawn with :func:`plot_window`'s ``window`` shows, for a title."""
+    return "per episode" if window <= 1 else f"{window}-episode moving average"
+
+
 def plot_learning_curve(
     rows: Sequence[Mapping[str, Any]],
     path: str | Path,
@@ -164,24 +219,29 @@ def plot_learning_curve(
     learned: Mapping[int, float] | None = None,
     paper: tuple[float, float] | None = (0.037, 0.085),
 ) -> Path:
-    """Fig. 4: momentum and return vs. episode, per-seed moving averages, mean and spread.
+    """Momentum and return vs. episode, per-seed moving averages, mean and spread (Fig. 4).
 
-    ``rows`` are metrics rows (seed, episode, momentum, return); ``baseline`` [kg m/s] the hold
-    run; ``learned`` the deterministic final momentum per seed (drawn as markers at the end);
-    ``paper`` the paper's (baseline, learned) momentum as dotted lines (None: omitted).
+    ``rows`` are metrics rows (seed, episode, momentum, return); ``window`` the run's
+    moving-average window, drawn as :func:`plot_window` adapts it to the run's length;
+    ``baseline`` [kg m/s] the hold run; ``learned`` the deterministic final momentum per seed
+    (drawn as markers at the end); ``paper`` the paper's (baseline, learned) momentum as dotted
+    lines (None: omitted). The return is the sum of the step rewards ``(t - 2.5 s) |v_ball|``
+    [m] (a fall or jump: -5). Writes ``path`` as PNG and PDF; returns the PNG's path.
     """
     plt = _pyplot()
     path = Path(path)
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    _, mom = seed_curves(rows, "momentum")
+    w = plot_window(window, mom.shape[1] if mom.size else 0)
     for ax, key, label in (
         (axes[0], "momentum", "ball momentum [kg m/s]"),
-        (axes[1], "return", "episode return"),
+        (axes[1], "return", "episode return [m]"),
     ):
         seeds, arr = seed_curves(rows, key)
         if not seeds or arr.shape[1] == 0:
             continue
         ep = np.arange(1, arr.shape[1] + 1)
-        ma = np.array([moving_average(a, window) for a in arr])
+        ma = np.array([moving_average(a, w) for a in arr])
         for s, m in zip(seeds, ma, strict=True):
             ax.plot(ep, m, lw=0.7, alpha=0.45, label=f"seed {s}")
         mean = np.nanmean(ma, axis=0)
@@ -201,8 +261,10 @@ def plot_learning_curve(
             if baseline is not None:
                 ax.axhline(baseline, color="C3", ls="--", lw=1.2, label="hold baseline")
             if paper is not None:
-                ax.axhline(paper[0], color="0.5", ls=":", lw=1.0, label="paper: hold 0.037")
-                ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label="paper: learned 0.085")
+                ax.axhline(paper[0], color="0.5", ls=":", lw=1.0, label=f"paper: hold {paper[0]:g}")
+                ax.axhline(
+                    paper[1], color="0.3", ls=":", lw=1.0, label=f"paper: learned {paper[1]:g}"
+                )
             if learned:
                 ax.plot(
                     [ep[-1]] * len(learned),
@@ -211,14 +273,14 @@ def plot_learning_curve(
                     ms=6,
                     label="deterministic policy",
                 )
-            ax.set_title(f"learning curve: {window}-episode moving average (paper Fig. 4)")
+            ax.set_title(f"ball momentum and return during learning, {average_label(w)}")
             ax.legend(fontsize=7, ncol=2, loc="best")
     axes[1].set_xlabel("episode")
+    integer_ticks(axes[1].xaxis)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    png, _ = save_figure(fig, path)
     plt.close(fig)
-    return path
+    return png
 
 
 def plot_policy_curve(
@@ -233,7 +295,8 @@ def plot_policy_curve(
 
     ``evals`` are evals.csv rows (seed, episode = training episodes before the play,
     momentum, fell, jumped); a play that fell or jumped is drawn as a cross. ``learned``: the
-    final mean's momentum per seed (markers at the end).
+    final mean's momentum per seed (markers at the end). Returns the PNG's path (and writes
+    the PDF).
     """
     plt = _pyplot()
     path = Path(path)
@@ -261,19 +324,19 @@ def plot_policy_curve(
         ax.axhline(baseline, color="C3", ls="--", lw=1.2, label="hold baseline")
         ax.axhline(2.3 * baseline, color="C3", ls=":", lw=1.0, label="2.3 x hold")
     if paper is not None:
-        ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label="paper: learned 0.085")
+        ax.axhline(paper[1], color="0.3", ls=":", lw=1.0, label=f"paper: learned {paper[1]:g}")
     if learned:
         ax.plot([end] * len(learned), list(learned.values()), "k^", ms=6, label="final policy")
     ax.set_xlabel("training episodes")
+    integer_ticks(ax.xaxis)
     ax.set_ylabel("ball momentum of the mean policy [kg m/s]")
-    ax.set_title("deterministic (mean) policy, played every generation; x: fell or jumped")
+    ax.set_title("ball momentum of the mean policy, played every generation (x: fell or jumped)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="best")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    png, _ = save_figure(fig, path)
     plt.close(fig)
-    return path
+    return png
 
 
 def plot_policy_map(
@@ -284,14 +347,15 @@ def plot_policy_map(
     *,
     trajectory: Mapping[str, Sequence[Any]] | None = None,
     t_range: tuple[float, float] | None = None,
-    title: str = "learned policy",
+    title: str = "learned policy: mean target CoM x velocity",
     resolution: int = 120,
 ) -> Path:
-    """Fig. 5: ``clip(mu)`` [m/s] over (t [s], CoM x [m]) with the executed trajectory.
+    """The mean action, clipped, [m/s] over (t [s], CoM x [cm]) with the executed trajectory.
 
-    ``learner_config`` is the :class:`hoapcom.learn.LearnerConfig` (basis, clip); ``theta``
-    (n_features,) [m/s]; ``x_range_m`` the run's state range, mapped onto the box
-    (x_low, x_high); ``trajectory`` a dict with ``t`` [s] and ``com_x_m`` [m] lists.
+    (The paper's Fig. 5.) ``learner_config`` is the :class:`hoapcom.learn.LearnerConfig`
+    (basis, clip); ``theta`` (n_features,) [m/s]; ``x_range_m`` the run's state range [m],
+    mapped onto the learner's box (x_low, x_high) and drawn as dotted lines; ``trajectory`` a
+    dict with ``t`` [s] and ``com_x_m`` [m] lists. Returns the PNG's path (and writes the PDF).
     """
     from hoapcom.learn import GaussianBasis
 
@@ -313,40 +377,77 @@ def plot_policy_map(
     mu = np.clip(mu, learner_config.action_low, learner_config.action_high).reshape(X.shape)
     lim = max(float(np.abs(mu).max()), 1e-6)
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    im = ax.pcolormesh(T, X * 1000.0, mu, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="auto")
-    fig.colorbar(im, ax=ax, pad=0.13, label="mean target CoM x velocity mu [m/s]")
+    im = ax.pcolormesh(
+        T, X * 100.0, mu, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="auto", rasterized=True
+    )  # rasterized: a small PDF
+    fig.colorbar(im, ax=ax, label="mean target CoM x velocity [m/s]")
     if trajectory is not None and trajectory.get("t"):
         ax.plot(
             trajectory["t"],
-            np.asarray(trajectory["com_x_m"], float) * 1000.0,
+            np.asarray(trajectory["com_x_m"], float) * 100.0,
             "k.-",
             ms=3,
             lw=1.2,
-            label="executed (deterministic)",
+            label="executed CoM x (deterministic policy)",
         )
-        ax.legend(loc="upper left", fontsize=8)
-    ax.axhline(x_range_m[0] * 1000.0, color="0.4", ls=":", lw=0.8)
-    ax.axhline(x_range_m[1] * 1000.0, color="0.4", ls=":", lw=0.8)
+    ax.axhline(x_range_m[0] * 100.0, color="0.4", ls=":", lw=0.8, label="learner's state range")
+    ax.axhline(x_range_m[1] * 100.0, color="0.4", ls=":", lw=0.8)
+    ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("CoM x rel. support-polygon centre [mm]")
-    sec = ax.secondary_yaxis(
-        "right",
-        functions=(
-            lambda mm: box[0] + (mm / 1000.0 - x_range_m[0]) * gain,
-            lambda s: 1000.0 * (x_range_m[0] + (s - box[0]) / gain),
-        ),
-    )
-    sec.set_ylabel("s_x [box units]", fontsize=8)
-    ax.set_title(f"{title} (paper Fig. 5)")
+    ax.set_ylabel("CoM x from the support-polygon centre [cm]")
+    ax.set_title(title)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    png, _ = save_figure(fig, path)
     plt.close(fig)
-    return path
+    return png
+
+
+def plot_trajectory(
+    trajectory: Mapping[str, Sequence[Any]],
+    path: str | Path,
+    *,
+    punch_start: float | None = None,
+    title: str = "one punch episode",
+) -> Path:
+    """One episode per 50 ms step: CoM x [cm], target CoM x velocity [m/s], reward [m] over t.
+
+    ``trajectory`` is :func:`hoapcom.app.rollouts.play`'s dict (``t`` [s], ``com_x_m`` [m],
+    ``action`` [m/s] or None for hold, ``reward``); each command is drawn over its step, held
+    steps are left blank. ``punch_start`` [s], if given, is marked. Returns the PNG's path (and
+    writes the PDF).
+    """
+    plt = _pyplot()
+    t = np.asarray(trajectory["t"], dtype=float)
+    act = np.array([math.nan if a is None else float(a) for a in trajectory["action"]])
+    step = float(np.median(np.diff(t))) if t.size > 1 else 0.05
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
+    axes[0].plot(t, np.asarray(trajectory["com_x_m"], dtype=float) * 100.0, "k.-", ms=3)
+    axes[0].set_ylabel("CoM x [cm]")
+    on = np.isfinite(act)
+    axes[1].hlines(act[on], t[on], t[on] + step, color="C0", lw=2)
+    axes[1].axhline(0.0, color="0.6", lw=0.6)
+    axes[1].set_ylabel("target CoM x\nvelocity [m/s]")
+    note = {"va": "top", "fontsize": 8, "color": "0.3"}
+    axes[1].text(0.01, 0.95, "blank: CoM held", transform=axes[1].transAxes, **note)
+    axes[2].plot(t, np.asarray(trajectory["reward"], dtype=float), "C3.-", ms=3)
+    axes[2].set_ylabel("step reward [m]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if punch_start is not None:
+            ax.axvline(punch_start, color="0.4", ls="--", lw=0.8)
+    if punch_start is not None:
+        axes[0].text(punch_start, 0.95, " punch", transform=axes[0].get_xaxis_transform(), **note)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    png, _ = save_figure(fig, path)
+    plt.close(fig)
+    return png
 
 
 def make_run_figures(run_dir: str | Path) -> list[Path]:
-    """Learning curve and one policy map per seed for a run folder; returns the PNG paths.
+    """Learning curve and one policy map per seed for a run folder; returns the files written
+    (each figure's PNG, then its PDF).
 
     Reads ``metrics.csv``, ``baseline.json``, ``summary.json`` (if present) and each
     ``seed_N/checkpoint.npz`` with its ``seed_N/final_eval.json``.
@@ -366,7 +467,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
     episodic = cfg.get("learner", {}).get("kind", "actor_critic") != "actor_critic"
     evals = [r for p in sorted(run.glob("seed_*/evals.csv")) for r in read_metrics(p)]
     if episodic and evals:
-        written.append(
+        written += _both(
             plot_policy_curve(
                 evals, run / "learning_curve.png", baseline=baseline, learned=learned or None
             )
@@ -378,7 +479,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
         curve_seeds = {int(r["seed"]) for r in rows}
         learned = {s: m for s, m in learned.items() if s in curve_seeds}
         if rows:
-            written.append(
+            written += _both(
                 plot_learning_curve(
                     rows,
                     run / "learning_curve.png",
@@ -397,7 +498,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
         from hoapcom.app.config import RunConfig
 
         task = RunConfig.from_dict(payload["run"], where=str(ck)).task
-        written.append(
+        written += _both(
             plot_policy_map(
                 LearnerConfig.from_dict(payload["run"]["learner"]),
                 np.asarray(payload["learner"]["theta"]),
@@ -405,10 +506,17 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                 run / f"policy_map_seed{seed}.png",
                 trajectory=traj,
                 t_range=(task.policy_start, task.episode_length),
-                title=f"learned policy, seed {seed}, {payload['episode']} episodes",
+                title=f"learned policy (seed {seed}, {payload['episode']} episodes): "
+                "mean target CoM x velocity",
             )
         )
     return written
+
+
+def _both(png: Path) -> list[Path]:
+    """A figure's PNG and, if it was written, its PDF."""
+    pdf = png.with_suffix(".pdf")
+    return [png, pdf] if pdf.is_file() else [png]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,9 @@
 The actor-critic trains one seed per job, in this process or in spawned worker processes
 (:func:`run_in_workers`); an episodic learner trains its seeds one after the other, each
 generation's plays spread over a rollout executor (:func:`run_episodic`). A failed seed comes
-back as a :class:`SeedFailure` and the others go on; only Ctrl-C stops the run.
+back as a :class:`SeedFailure` and the others go on; only Ctrl-C stops the run. With
+``backend="ray"`` the same jobs run on a Ray cluster (:mod:`hoapcom.app.ray_backend`): the
+seeds as Ray tasks, the plays on Ray actors.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
 from hoapcom.app.episodic_seed import train_episodic_seed
-from hoapcom.app.rollouts import make_executor, play
+from hoapcom.app.rollouts import RolloutExecutor, make_executor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
 from hoapcom.learn import CheckpointError, DivergenceError
 
@@ -32,7 +34,8 @@ EnvFactory = Callable[[RunConfig], Any]
 
 @dataclass
 class SeedFailure:
-    """One seed's failure: kind is 'divergence', 'checkpoint', 'config' or 'crash'."""
+    """One seed's failure: kind is 'divergence', 'checkpoint' (also the run folder's
+    filesystem), 'config' or 'crash'."""
 
     seed: int | None
     kind: str
@@ -128,6 +131,17 @@ def run_guarded(seed: int | None, out: Path, work: Callable[[], None]) -> SeedFa
         return SeedFailure(seed, "checkpoint", type(exc).__name__, str(exc))
     except USER_ERRORS as exc:
         return SeedFailure(seed, "config", type(exc).__name__, str(exc))
+    except OSError as exc:  # the run folder: the disk full, read-only, a file in the way
+        ck = checkpoint_path(out, seed) if seed is not None else None
+        kept = f"; the last checkpoint {ck} is intact" if ck is not None and ck.exists() else ""
+        return SeedFailure(
+            seed,
+            "checkpoint",
+            type(exc).__name__,
+            f"cannot write to the run folder: {exc.strerror or exc} ({exc.filename or out})"
+            f"{kept}. Free space or fix the folder's permissions, then continue with "
+            f"--resume {out}",
+        )
     except Exception as exc:  # a bug or a simulator failure: keep the traceback
         tb = traceback.format_exc(limit=8)
         return SeedFailure(seed, "crash", type(exc).__name__, f"{exc}\n{tb}")
@@ -152,8 +166,14 @@ def run_in_process(jobs: list[Job], report: Report) -> list[SeedFailure]:
     return failures
 
 
-def run_in_workers(jobs: list[Job], workers: int, report: Report) -> list[SeedFailure]:
-    """Run jobs in up to `workers` spawned processes; a worker builds its own PunchEnv."""
+def run_in_workers(
+    jobs: list[Job], workers: int, report: Report, backend: str = "local"
+) -> list[SeedFailure]:
+    """Run jobs in up to `workers` spawned processes (or Ray tasks); each builds its PunchEnv."""
+    if backend == "ray":
+        from hoapcom.app.ray_backend import run_jobs
+
+        return run_jobs(jobs, workers, report)
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     pending = list(jobs)
@@ -216,6 +236,17 @@ def run_in_workers(jobs: list[Job], workers: int, report: Report) -> list[SeedFa
     return failures
 
 
+def backend_executor(
+    config: RunConfig, workers: int, env_factory: EnvFactory | None, backend: str = "local"
+) -> RolloutExecutor:
+    """The rollout executor of a backend: Ray actors (``"ray"``) or the local pool."""
+    if backend == "ray":
+        from hoapcom.app.ray_backend import RayExecutor
+
+        return RayExecutor(config, workers, env_factory)
+    return make_executor(config, workers, env_factory)
+
+
 def run_episodic(
     jobs: list[Job],
     config: RunConfig,
@@ -223,13 +254,14 @@ def run_episodic(
     report: Report,
     env_factory: EnvFactory | None,
     on_generation: Callable[[int, int], None] | None,
+    backend: str = "local",
 ) -> list[SeedFailure]:
     """An episodic learner's run: the baseline, then each seed's generations on one executor."""
     failures = run_in_process([j for j in jobs if j.kind == "baseline"], report)
     seeds = [j for j in jobs if j.kind == "seed"]
     if not seeds:
         return failures
-    executor = make_executor(config, workers, env_factory)
+    executor = backend_executor(config, workers, env_factory, backend)
     try:
         for j in seeds:
             f = run_guarded(

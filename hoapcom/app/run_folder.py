@@ -66,8 +66,9 @@ METRICS_COLUMNS = (
     "foot_slip_max_m",
     "wall_seconds",  # s, wall time of the episode including the learner's updates
 )
-# The deterministic policy every run.eval_every episodes. The balance columns were added in
-# session 7; rows checkpointed before then get empty cells there (table_rows).
+# The deterministic policy every run.eval_every episodes. The first format had seed, episode,
+# return, momentum, fell, jumped and wall_seconds only; rows checkpointed in it get empty cells in
+# the later columns (hit and the balance columns, table_rows).
 EVAL_COLUMNS = (
     "seed",
     "episode",
@@ -253,7 +254,7 @@ def flock(path: Path, what: str, wait_s: float = 0.0) -> Iterator[None]:
                 break
             except BlockingIOError:
                 if time.monotonic() >= deadline:
-                    raise TrainError(
+                    raise RunFolderError(
                         f"{what} is in use by another hoapcom.train process ({path} is locked): "
                         "wait for it to finish or stop it, then retry"
                     ) from None

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from hoapcom.app.config import (
+    MAX_SEEDS,
     SECTIONS,
     RunConfig,
     RunConfigError,
@@ -97,9 +98,18 @@ def parse_seeds(text: str) -> tuple[int, ...]:
                 lo, hi = part.split("-", 1)
                 if int(hi) < int(lo):
                     raise ValueError(part)
+                if int(hi) - int(lo) + 1 > MAX_SEEDS:  # refused before the range is built
+                    raise RunConfigError(
+                        f"--seeds {part}: {int(hi) - int(lo) + 1} seeds; at most {MAX_SEEDS} in "
+                        "one run (split a larger study into runs)",
+                        field="run.seeds",
+                        value=part,
+                    )
                 seeds += range(int(lo), int(hi) + 1)
             else:
                 seeds.append(int(part))
+    except RunConfigError:
+        raise
     except ValueError:
         raise RunConfigError(
             f"--seeds {text!r}: expected integers separated by commas or a range, e.g. 0,1,2 or 0-4"

@@ -1,5 +1,8 @@
 """Train the CoM-velocity policy on the punch task: ``python -m hoapcom.train``.
 
+Longer than 400 lines: the one function that owns the run folder's life cycle (checks, lock,
+scheduling, summary, figures) and the checks that keep a resume from changing what it means.
+
 The training job: it prepares the run folder, schedules the seeds (:mod:`hoapcom.app.jobs`),
 shows the progress, and writes the summary and the figures::
 
@@ -30,6 +33,7 @@ Usage::
     python -m hoapcom.train --resume runs/try        # continue after Ctrl-C or a kill
     python -m hoapcom.train --resume runs/try --episodes 400 --seeds 0-4  # extend a run
     python -m hoapcom.train --init-from runs/try --set learner.sigma=0.01 --out runs/phase2
+    python -m hoapcom.train --backend ray --ray-address auto  # a Ray cluster: docs/distributed.md
 
 Resuming continues each seed from its checkpoint (learner parameters, random-generator state and
 the metrics so far) and gives bit for bit the result of an uninterrupted run: the simulator is
@@ -44,8 +48,9 @@ and :mod:`~hoapcom.app.episodic_seed` (one seed of each kind of learner),
 CSV, the atomic writer, locks, exit codes), :mod:`~hoapcom.app.selections` (``best.npz``,
 ``averaged.npz``) and :mod:`~hoapcom.app.summary` (``summary.json``).
 
-Exit codes: 0 done; 2 bad configuration or usage; 3 missing / corrupt checkpoint or run folder;
-4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
+Exit codes: 0 done; 2 bad configuration or usage (also: ``--backend ray`` without Ray
+installed, or a ``--ray-address`` nothing answers at); 3 missing / corrupt checkpoint or run
+folder; 4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -106,6 +111,10 @@ __all__ = [
 ]
 
 
+#: where the workers run: spawned processes on this machine, or a Ray cluster
+BACKENDS = ("local", "ray")
+
+
 class RunFailed(TrainError):
     """One or more seeds failed; the others finished. ``failures`` lists them."""
 
@@ -129,6 +138,20 @@ class RunFailed(TrainError):
 
 
 # ------------------------------------------------------------------------------ the run
+def _lost_config(out: Path) -> RunFolderError | None:
+    """The error for a run folder with seed checkpoints but no config.json, else None."""
+    orphans = sorted(p.parent.name for p in out.glob("seed_*/checkpoint.npz"))
+    if (out / "config.json").is_file() or not orphans:
+        return None
+    return RunFolderError(
+        f"{out} holds seed checkpoints ({', '.join(orphans)}) but no config.json, so it can be "
+        "neither resumed nor restarted. To continue it, put its configuration back as "
+        f"{out / 'config.json'} (a copy, or the config.json of a new run started with the same "
+        "preset, --config and --set); to start afresh, move the seed_N folders away or choose "
+        "another --out"
+    )
+
+
 def _prepare_folder(
     out: Path,
     config: RunConfig,
@@ -136,6 +159,9 @@ def _prepare_folder(
     resume_overrides: Callable[[RunConfig], RunConfig] | None,
 ) -> RunConfig:
     cfg_path = out / "config.json"
+    lost = _lost_config(out)
+    if lost is not None:
+        raise lost
     if resume:
         if not cfg_path.is_file():
             raise RunFolderError(
@@ -149,6 +175,22 @@ def _prepare_folder(
                 raise
             raise RunFolderError(f"{cfg_path} is corrupt ({exc}): cannot resume") from None
         new = resume_overrides(stored) if resume_overrides is not None else stored
+        dropped = [seed for seed in stored.seeds if seed not in new.seeds]
+        if dropped:
+            keep = ",".join(
+                str(seed)
+                for seed in (
+                    *stored.seeds,
+                    *(seed for seed in new.seeds if seed not in stored.seeds),
+                )
+            )
+            raise RunConfigError(
+                f"--resume {out} --seeds {','.join(map(str, new.seeds))} would drop seeds "
+                f"{dropped} of the run (run.seeds; its metrics and summary would then cover "
+                f"the others alone): resume with all of them (--seeds {keep}) or without --seeds",
+                field="run.seeds",
+                value=list(new.seeds),
+            )
         diffs = new.result_differences(stored)
         if diffs:
             raise RunConfigError(
@@ -247,6 +289,8 @@ def run_training(
     env_factory: Callable[[RunConfig], Any] | None = None,
     on_episode: Callable[[int, int], None] | None = None,
     log: Callable[[str], None] | None = None,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Train every seed of config into the folder out; returns summary.json's content.
 
@@ -256,6 +300,9 @@ def run_training(
     the deterministic evaluations, the summary and the figures (returns {}). ``env_factory``
     (RunConfig -> env, picklable for workers > 1) replaces the PunchEnv, ``on_episode(seed,
     episode)`` is called after each episode in the process that runs it (tests).
+    ``backend="ray"`` runs the workers on a Ray cluster (:mod:`hoapcom.app.ray_backend`;
+    ``ray_address``: ``auto``, HOST:PORT, or None for RAY_ADDRESS / a local instance) with
+    the same bits; this process still writes the run folder.
 
     Raises RunConfigError / RunFolderError / CheckpointError before anything runs, RunFailed
     if a seed failed (the others finish), KeyboardInterrupt when interrupted.
@@ -264,21 +311,34 @@ def run_training(
     say = log or (lambda s: print(s, file=sys.stderr))
     if workers < 1:
         raise RunConfigError(f"--workers {workers}: must be >= 1")
+    if backend not in BACKENDS:
+        raise RunConfigError(f"--backend {backend!r}: must be one of {', '.join(BACKENDS)}")
+    if backend == "ray":  # fail before anything is written
+        from hoapcom.app.ray_backend import connect
+
+        connect(ray_address)
     started = time.time()
     t0 = time.perf_counter()
     if resume and not (out / "config.json").is_file():
-        raise RunFolderError(
+        raise _lost_config(out) or RunFolderError(
             f"nothing to resume in {out}: no config.json (the folder holds no run). Check the "
             "path, or start a new run without --resume"
         )
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     with flock(out / ".lock", f"run folder {out}"):
-        config = _prepare_folder(out, config, resume, resume_overrides)
-        status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
-        if config.init_from:  # fail now, not in a worker after the others started
-            for s in config.seeds:
-                if status[s][0] == 0:
-                    read_init_source(config, s)
+        try:
+            config = _prepare_folder(out, config, resume, resume_overrides)
+            status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
+            if config.init_from:  # fail now, not in a worker after the others started
+                for s in config.seeds:
+                    if status[s][0] == 0:
+                        read_init_source(config, s)
+        except BaseException:
+            if created and [p.name for p in out.iterdir()] == [".lock"]:
+                (out / ".lock").unlink()  # refused before anything was written: leave no trace
+                out.rmdir()
+            raise
         write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
         jobs: list[Job] = []
 
@@ -298,37 +358,48 @@ def run_training(
             n_workers = max(1, min(workers, len(jobs)))
         say(
             f"hoapcom.train: {config.describe()} -> {out} ({n_workers} worker"
-            f"{'s' if n_workers > 1 else ''}; {done_eps}/{total} episodes done)"
+            f"{'s' if n_workers > 1 else ''}{' on Ray' if backend == 'ray' else ''}; "
+            f"{done_eps}/{total} episodes done)"
         )
         bar = Progress(total, done_eps, progress, config.moving_average_window)
         interrupted = False
         try:
             if config.learner.episodic:
                 failures = run_episodic(
-                    jobs, config, n_workers, bar.handle, env_factory, on_episode
+                    jobs, config, n_workers, bar.handle, env_factory, on_episode, backend
                 )
-            elif n_workers == 1 or not jobs:
+            elif backend == "local" and (n_workers == 1 or not jobs):
                 failures = run_in_process(jobs, bar.handle)
             else:
-                failures = run_in_workers(jobs, n_workers, bar.handle)
+                failures = run_in_workers(jobs, n_workers, bar.handle, backend)
         except KeyboardInterrupt:
             interrupted = True
             raise
         finally:
             bar.close()
-            merge_metrics(out, config.seeds)
-            append_sitting(
-                out,
-                {
-                    "started": datetime.fromtimestamp(started).isoformat(timespec="seconds"),
-                    "elapsed_seconds": time.perf_counter() - t0,
-                    "workers": n_workers,
-                    "seeds": list(config.seeds),
-                    "episodes": config.episodes,
-                    "interrupted": interrupted,
-                    "machine": machine_info(),
-                },
-            )
+            pending = sys.exc_info()[1]  # an error on the way out: keep it the one reported
+            try:
+                merge_metrics(out, config.seeds)
+                append_sitting(
+                    out,
+                    {
+                        "started": datetime.fromtimestamp(started).isoformat(timespec="seconds"),
+                        "elapsed_seconds": time.perf_counter() - t0,
+                        "workers": n_workers,
+                        "backend": backend,
+                        "seeds": list(config.seeds),
+                        "episodes": config.episodes,
+                        "interrupted": interrupted,
+                        "machine": machine_info(),
+                    },
+                )
+            except OSError as exc:
+                if pending is None:
+                    raise
+                say(
+                    f"note: metrics.csv / sittings.jsonl not updated ({exc}); every seed keeps "
+                    "its last checkpoint"
+                )
         if failures:
             raise RunFailed(failures)
         if not evaluate:

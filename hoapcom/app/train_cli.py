@@ -5,8 +5,9 @@ and ``--seeds`` in that order, runs :func:`hoapcom.app.train.run_training`, maps
 the documented exit codes and prints the summary. ``python -m hoapcom.train --help`` lists the
 options; the usage examples and the run folder's layout are in :mod:`hoapcom.app.train`.
 
-Exit codes: 0 done; 2 bad configuration or usage; 3 missing / corrupt checkpoint or run folder;
-4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
+Exit codes: 0 done; 2 bad configuration or usage (also: ``--backend ray`` without Ray
+installed, or a ``--ray-address`` nothing answers at); 3 missing / corrupt checkpoint or run
+folder; 4 the learner diverged (NaN); 1 a seed crashed; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from hoapcom.app.sources import (
     preset_config,
 )
 from hoapcom.app.summary import print_summary
-from hoapcom.app.train import RunFailed, run_training
+from hoapcom.app.train import BACKENDS, RunFailed, run_training
 from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 
 __all__ = ["main"]
@@ -63,8 +64,10 @@ def _parser() -> argparse.ArgumentParser:
         "--workers",
         type=int,
         default=None,
-        help="parallel worker processes, one seed each (default: the number of CPUs)",
+        help="parallel workers: one seed each (actor-critic) or one play each (episodic "
+        "learners) (default: the number of CPUs, of the cluster with --backend ray)",
     )
+    add_backend_arguments(p)
     p.add_argument("--out", help="run folder (default runs/<YYYYmmdd-HHMMSS>)")
     p.add_argument(
         "--resume",
@@ -92,6 +95,43 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     return p
+
+
+def add_backend_arguments(p: argparse.ArgumentParser) -> None:
+    """``--backend`` and ``--ray-address`` (shared with ``python -m hoapcom.sweep``)."""
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="where the workers run: local = spawned processes on this machine (default); "
+        'ray = a Ray cluster (pip install "hoapcom[ray]"; docs/distributed.md)',
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --backend ray: auto (the cluster started here with `ray start --head`) or "
+        "HOST:PORT of its head node (default: RAY_ADDRESS, else a Ray instance started for "
+        "this run)",
+    )
+
+
+def check_backend_arguments(args: argparse.Namespace) -> str | None:
+    """An error message if --ray-address is given without --backend ray."""
+    if args.ray_address and args.backend != "ray":
+        return f"--ray-address {args.ray_address} needs --backend ray"
+    return None
+
+
+def default_workers(args: argparse.Namespace) -> int:
+    """--workers, else the CPUs of this machine (local) or of the cluster (ray; connects)."""
+    if args.workers is not None:
+        return int(args.workers)
+    if args.backend == "ray":
+        from hoapcom.app.ray_backend import cluster_cpus, connect
+
+        connect(args.ray_address)
+        return cluster_cpus()
+    return os.cpu_count() or 1
 
 
 def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) -> RunConfig:
@@ -123,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     # Children inherit this: numpy's BLAS threads would steal the cores from PyBullet.
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    bad = check_backend_arguments(args)
+    if bad:
+        print(f"hoapcom.train: error: {bad}", file=sys.stderr)
+        return EXIT_USAGE
     if args.resume is not False and args.preset is not None:
         print(
             f"hoapcom.train: error: --preset {args.preset} with --resume: a resumed run keeps "
@@ -145,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             return EXIT_USAGE
     else:
+        if args.out is not None and not args.out.strip():
+            print("hoapcom.train: error: --out is empty: give a folder", file=sys.stderr)
+            return EXIT_USAGE
         out = args.out or str(Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     old_handler = None
     if _in_main_thread():
@@ -158,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             config = _apply_cli(preset_config(args.preset or DEFAULT_PRESET), args, True)
             overrides = None  # type: ignore[assignment]
-        workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+        workers = default_workers(args)
         summary = run_training(
             config,
             out,
@@ -167,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
             workers=workers,
             progress=not args.no_progress,
             figures=not args.no_figures,
+            backend=args.backend,
+            ray_address=args.ray_address,
         )
     except KeyboardInterrupt:
         print(
@@ -192,6 +241,14 @@ def main(argv: list[str] | None = None) -> int:
     except (*USER_ERRORS, LearnError) as exc:  # type: ignore[misc]
         print(f"hoapcom.train: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:  # the run folder: a file in the way, read-only, the disk full
+        print(
+            f"hoapcom.train: error: cannot write the run folder {out}: {exc.strerror or exc} "
+            f"({exc.filename or out}). Choose a writable --out with free space; the checkpoints "
+            f"already written stay valid (continue with --resume {out})",
+            file=sys.stderr,
+        )
+        return EXIT_CHECKPOINT
     finally:
         if old_handler is not None:
             signal.signal(signal.SIGTERM, old_handler)

@@ -199,3 +199,12 @@ def test_every_field_is_documented() -> None:
         assert "Fields:" in (cls.__doc__ or "")
     sigma = next(d for d in field_docs(LearnerConfig) if d.name == "sigma")
     assert sigma.unit == "m/s" and sigma.default == 0.02 and sigma.allowed == "> 0"
+
+
+def test_a_huge_seed_range_is_refused_before_it_is_built() -> None:
+    from hoapcom.app.sources import parse_seeds
+
+    with pytest.raises(RunConfigError, match="at most 1000") as err:
+        parse_seeds("0-100000000000000")
+    assert err.value.field == "run.seeds"
+    assert len(parse_seeds("0-999")) == 1000

@@ -101,3 +101,36 @@ def test_the_printout_says_when_the_fall_came_in_the_stand() -> None:
     episode = format_outcome({"fell": True, "jumped": False, "fell_in_recovery": False})
     assert "fell / jumped      True / False  (in the stand after the episode)" in stand
     assert "in the stand" not in episode and "fell / jumped      True / False" in episode
+
+
+@pytest.mark.parametrize("marker", ["config.json", "sittings.jsonl", "metrics.csv", "seed_0"])
+def test_out_may_not_be_a_training_run(tmp_path: Path, capsys: Any, marker: str) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text('{"ratio": 2.0}')
+    (run / marker).mkdir() if marker == "seed_0" else (run / marker).write_text("{}")
+    assert main(_args("--policy", "hold", "--out", str(run))) == 2
+    err = capsys.readouterr().err
+    assert "training run's folder" in err and str(run / "eval") in err
+    assert (run / "summary.json").read_text() == '{"ratio": 2.0}'  # untouched
+
+
+def test_an_evaluation_is_replaced_only_when_asked(tmp_path: Path, capsys: Any) -> None:
+    out = tmp_path / "ev"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    assert main(_args("--policy", "hold", "--out", str(out))) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (out / "summary.json").read_text() == "{}"
+    assert main(_args("--policy", "hold", "--out", str(out), "--overwrite")) == 0
+    assert json.loads((out / "summary.json").read_text())["policy"] == "hold"
+    (tmp_path / "file").write_text("x")
+    assert main(_args("--policy", "hold", "--out", str(tmp_path / "file"))) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_is_a_clear_error(tmp_path: Path, capsys: Any) -> None:
+    (tmp_path / "file").write_text("x")
+    assert main(_args("--policy", "hold", "--out", str(tmp_path / "file" / "sub"))) == 3
+    err = capsys.readouterr().err
+    assert "cannot write to --out" in err and "Traceback" not in err

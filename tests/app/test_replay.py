@@ -14,7 +14,7 @@ from hoapcom.app.rollouts import play
 
 from ..conftest import REPO
 
-PAPER_RUN = REPO / "docs" / "results" / "repro"
+PAPER_RUN = REPO / "docs" / "results" / "paper"
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from hoapcom.app.robustness import PERTURBATIONS, main
 from ..conftest import REPO
 
 # The paper protocol's seed 0: its final policy ends the episode with the CoM slowing down.
-CHECKPOINT = REPO / "docs" / "results" / "repro" / "seed_0" / "checkpoint.npz"
+CHECKPOINT = REPO / "docs" / "results" / "paper" / "seed_0" / "checkpoint.npz"
 
 
 @pytest.fixture

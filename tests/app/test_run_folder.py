@@ -6,7 +6,7 @@ import pytest
 
 from hoapcom.app.run_folder import EVAL_COLUMNS, table_rows
 
-# evals.csv as written up to session 6: what older checkpoints hold
+# evals.csv in its first format: what the oldest checkpoints hold
 FIRST_EVAL_COLUMNS = ("seed", "episode", "return", "momentum", "fell", "jumped", "wall_seconds")
 
 
@@ -24,7 +24,7 @@ def test_table_rows_refuses_unknown_columns_and_ragged_rows() -> None:
 
 
 def test_eval_columns_keep_the_first_version_as_a_subset() -> None:
-    """Checkpoints of the first eval format (session 6 and earlier) must stay readable."""
+    """Checkpoints of the first eval format must stay readable."""
     first = FIRST_EVAL_COLUMNS
     assert set(first) <= set(EVAL_COLUMNS)
     (row,) = table_rows({"columns": list(first), "rows": [list(first)]}, EVAL_COLUMNS)

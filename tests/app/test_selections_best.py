@@ -136,7 +136,7 @@ def test_an_interrupted_run_keeps_the_same_best(run_e: Path, tmp_path: Path) -> 
 def test_a_checkpoint_without_kept_learners_resumes_and_selects_only_later_rows(
     tmp_path: Path,
 ) -> None:
-    """Checkpoints from before session 11 kept no learner per evaluation: those rows cannot win.
+    """Checkpoints of the older format kept no learner per evaluation: those rows cannot win.
 
     Except the last one when it is at the checkpoint's own episode: that is the saved learner.
     """

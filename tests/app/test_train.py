@@ -131,6 +131,7 @@ def test_cli_run_writes_config_metrics_checkpoint_summary_and_figures(run_a: Pat
     for png in ("learning_curve.png", "policy_map_seed0.png"):
         data = (run_a / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+        assert (run_a / png).with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
 
 
 def test_same_seed_twice_is_bit_identical(run_a: Path, tmp_path: Path) -> None:
@@ -365,15 +366,31 @@ def test_resume_to_fewer_episodes_than_trained_is_refused(
     assert (run / "config.json").read_text() == before  # a refused resume changes nothing
 
 
+def test_resume_with_a_subset_of_the_seeds_is_refused(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    """A resume may add seeds, never drop them: the summary would silently cover fewer."""
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    seeds = json.loads((run / "config.json").read_text())["run"]["seeds"]
+    before = {f: (run / f).read_text() for f in ("config.json", "metrics.csv", "summary.json")}
+    code, err = _main_err(["--resume", str(run), "--seeds", str(seeds[-1] + 7)], capsys)
+    assert code == 2 and "would drop seeds" in err and "run.seeds" in err
+    assert f"--seeds {','.join(map(str, seeds))},{seeds[-1] + 7}" in err
+    assert {f: (run / f).read_text() for f in before} == before
+
+
 def test_figures_rebuild_from_the_run_folder(run_a: Path, tmp_path: Path) -> None:
     from hoapcom.app import figures
 
     run = tmp_path / "R"
     shutil.copytree(run_a, run)
-    for png in run.glob("*.png"):
-        png.unlink()
+    for fig in [*run.glob("*.png"), *run.glob("*.pdf")]:
+        fig.unlink()
     assert figures.main([str(run)]) == 0
-    assert {p.name for p in run.glob("*.png")} == {"learning_curve.png", "policy_map_seed0.png"}
+    stems = {"learning_curve", "policy_map_seed0"}
+    assert {p.name for p in run.glob("*.png")} == {f"{s}.png" for s in stems}
+    assert {p.name for p in run.glob("*.pdf")} == {f"{s}.pdf" for s in stems}  # the same stems
     assert figures.main([str(tmp_path / "nothing")]) == 2
 
 
@@ -543,7 +560,7 @@ def test_ten_full_length_episodes_are_bit_identical_across_two_runs(tmp_path: Pa
 
 
 def test_paper_defaults_reproduce_the_committed_reproduction(tmp_path: Path) -> None:
-    """Regression: seed 0 under the defaults replays the first episodes of docs/results/repro.
+    """Regression: seed 0 under the defaults replays the first episodes of docs/results/paper.
 
     Any change to the sim, the stack or the learner that alters the paper's path (even in the
     last bit) shows here; a deliberate one must re-run the reproduction.
@@ -551,5 +568,5 @@ def test_paper_defaults_reproduce_the_committed_reproduction(tmp_path: Path) -> 
     n = 3
     cfg = load_run_config(None, [f"run.episodes={n}", "run.seeds=[0]", "run.snapshot_times=[]"])
     train.run_training(cfg, tmp_path / "a", progress=False, evaluate=False)
-    committed = _rows(REPO / "docs" / "results" / "repro" / "seed_0" / "metrics.csv")[:n]
+    committed = _rows(REPO / "docs" / "results" / "paper" / "seed_0" / "metrics.csv")[:n]
     assert _rows(tmp_path / "a" / "metrics.csv") == committed

@@ -7,6 +7,7 @@ with a 0.5 s stand after the episode and the heel rule on, and generations of 4 
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -287,3 +288,32 @@ def test_the_cli_names_the_presets_and_refuses_one_on_resume(
     assert "(default: cmaes)" in " ".join(out.split())
     code = train_cli.main(["--resume", str(tmp_path), "--preset", "paper"])
     assert code == 2 and "a preset only starts new runs" in capsys.readouterr().err
+
+
+def test_compare_gives_the_final_and_the_best_standing_play_a_row(
+    run_1w: Path, tmp_path: Path
+) -> None:
+    """The comparison table: the run's summary numbers, and robustness counted per policy file."""
+    from hoapcom.app import compare
+
+    run = tmp_path / "run"
+    shutil.copytree(run_1w, run)
+    (run / "robustness").mkdir()
+    lines = [{"seed": 0, "stands": True}, {"seed": 1, "stands": False}]
+    text = "\n".join(json.dumps(x) for x in lines) + "\n"
+    (run / "robustness" / "nominal_checkpoint.jsonl").write_text(text)
+    (run / "robustness" / "nominal_best.jsonl").write_text(text.replace("false", "true"))
+    row = compare.run_row(run)
+    summary = json.loads((run / "summary.json").read_text())
+    assert row["ratio_mean"] == pytest.approx(summary["ratio"])
+    assert (
+        row["robustness"]["standing"] == 1
+        and row["best_standing_play"]["robustness"]["standing"] == 2
+    )
+    best = summary["best_evaluated_policy"]
+    assert row["best_standing_play"]["ratio_mean"] == pytest.approx(best["ratio"])
+    table = compare.table([row])
+    final_line, best_line = table.splitlines()[2:4]
+    assert final_line.startswith(f"| {_kind(run)}, final policy |") and "| 1/2 |" in final_line
+    assert best_line.startswith(f"| {_kind(run)}, best standing play |")
+    assert f"{best['ratio']:.2f}x" in best_line and "| 2/2 |" in best_line

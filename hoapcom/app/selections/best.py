@@ -39,8 +39,8 @@ BEST_SELECTION = (
     "the periodic deterministic evaluation (run.eval_every) with the largest ball momentum "
     "among those that neither fell nor jumped (the stand after the episode included when "
     "sim.recovery_time > 0); the earliest on a tie; only evaluations whose learner state was "
-    "kept (checkpoints written before session 11 kept none, except the evaluation at their "
-    "own episode, which played the checkpointed learner)"
+    "kept (a checkpoint of the older format, without eval_learners, kept none, except the "
+    "evaluation at its own episode, which played the checkpointed learner)"
 )
 #: the selection of an episodic learner's best.npz (hoapcom.episodic_seed)
 BEST_PLAY_SELECTION = (
@@ -157,7 +157,7 @@ def best_summary(out: Path, seeds: tuple[int, ...], baseline: float | None) -> d
     return {
         "selection": selection,
         "per_seed": per_seed,
-        # no evaluation stood, or none kept its learner (checkpoints from before session 11)
+        # no evaluation stood, or none kept its learner (older checkpoints: no eval_learners)
         "seeds_without_best_policy": [s for s in seeds if per_seed[str(s)] is None],
         **seed_momentum_stats(per_seed, baseline),
     }
