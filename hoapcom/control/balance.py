@@ -191,7 +191,10 @@ class BalanceController:
         self.ticks = 0
 
     def _update_kin(self) -> None:
-        R = self._R_wt
+        # A column-major copy: eigenpy converts a C-order 3x3 argument of pin.Quaternion into a
+        # column-major temporary that it never frees (80 bytes a call, one call a control tick:
+        # ~200 MB per 3000-episode seed). The same nine numbers: the quaternion is bit-identical.
+        R = np.asfortranarray(self._R_wt)
         self._quat[:] = pin.Quaternion(R).coeffs()
         self.kin.update(self._q, None, self._quat)
 
