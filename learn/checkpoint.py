@@ -107,7 +107,7 @@ def _decode(obj: Any, arrays: dict[str, np.ndarray]) -> Any:
 
 
 def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> Path:
-    """Write payload to path atomically (temp file in the same dir, fsync, os.replace).
+    """Write payload to path atomically (temp file in the same dir, fsync, os.replace), zipped.
 
     Raises DivergenceError (nothing written) if any float array or number is non-finite, and
     CheckpointError if a value cannot be stored without pickle. Returns the path written.
@@ -123,7 +123,7 @@ def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> Pa
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, **members)
+            np.savez_compressed(f, **members)  # the JSON member is UTF-32: compresses ~10x
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)  # mkstemp creates 0600; a checkpoint is an ordinary output file

@@ -118,6 +118,15 @@ def _evals(run: Path, seed: int) -> list[dict[str, Any]]:
     return sorted((r for r in rows if r.get("momentum") is not None), key=lambda r: r["episode"])
 
 
+def _seed_metrics(run: Path, seed: int) -> list[dict[str, Any]]:
+    """The seed's training episodes: seed_N/metrics.csv, or its rows of the merged metrics.csv
+    (a committed run folder may keep only the merged table)."""
+    path = run / f"seed_{seed}" / "metrics.csv"
+    if path.is_file():
+        return read_metrics(path)
+    return [r for r in read_metrics(run / "metrics.csv") if int(r["seed"]) == seed]
+
+
 def _stood(o: dict[str, Any]) -> bool:
     return not (o.get("fell") or o.get("jumped"))
 
@@ -218,7 +227,7 @@ def plot_curves(
         for i, s in enumerate(row["seeds"]):
             ev = _evals(run, s)
             if row["learner"] == "actor_critic":
-                m = read_metrics(run / f"seed_{s}" / "metrics.csv")
+                m = _seed_metrics(run, s)
                 mom = np.array([math.nan if r["momentum"] is None else r["momentum"] for r in m])
                 w = window if window is not None else _config(run).moving_average_window
                 w = plot_window(w, len(mom))

@@ -1,5 +1,6 @@
-"""hoapcom.summary on a committed run folder: it rebuilds the committed summary.json, and the
-falls after the last learning step (the stand) are counted from the rows' step counts."""
+"""hoapcom.summary on the committed default run (CMA-ES from zero, 5 seeds): it rebuilds the
+committed summary.json from the run's files, and its shares and milestones match an independent
+count over metrics.csv and evals.csv."""
 
 from __future__ import annotations
 
@@ -13,24 +14,8 @@ from hoapcom.app.summary import build_summary
 
 from ..conftest import REPO
 
-# session 10's control: the demonstration learnt with the 1 s stand counted; 131 of its 400
-# training episodes fell, all but one of them after the 80th (last) learning step
-RUN = REPO / "docs" / "results" / "ftfit_stand"
-NEW_KEYS = {  # added after the folder was written (session 11)
-    "best_evaluated_policy",
-    "fall_or_jump_after_last_step_share",
-    "fall_or_jump_after_last_step_share_definition",
-    "tail_averaged_policy",  # session 12
-    # with the episodic learners
-    "learner",
-    "evaluation_episodes",
-    "training_episodes_per_minute",
-    "episodes_to_ratio",
-    "episodes_to_ratio_definition",
-    "final_policy_foot_tilt_max_deg",
-    "final_policy_rule",
-    "final_policy_paper_rule",
-}
+RUN = REPO / "docs" / "results" / "repro"
+WALL_KEYS = {"machine"}  # the machine that rebuilds it
 
 
 @pytest.fixture(scope="module")
@@ -39,33 +24,41 @@ def rebuilt() -> dict:
     return build_summary(RUN, config)
 
 
+def _rows(path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def test_the_committed_summary_is_rebuilt(rebuilt: dict) -> None:
     committed = json.loads((RUN / "summary.json").read_text())
-    assert set(rebuilt) - set(committed) == NEW_KEYS
+    assert set(rebuilt) == set(committed)
     for key, value in committed.items():
-        if key != "machine":  # the machine that rebuilds it
+        if key not in WALL_KEYS:
             assert rebuilt[key] == value, key
-    assert rebuilt["learner"] == "actor_critic"
-    # no periodic evaluations in this run: only the final one (at 200 episodes) can count
-    for seed in ("0", "1"):
-        final = json.loads((RUN / f"seed_{seed}" / "final_eval.json").read_text())["outcome"]
-        at_2x = final["momentum"] >= 2.0 * rebuilt["baseline_momentum"] and not final["fell"]
-        assert rebuilt["episodes_to_ratio"]["2.0"][seed] == (200 if at_2x else None)
+    assert rebuilt["learner"] == "cmaes"
 
 
-def test_falls_after_the_last_learning_step(rebuilt: dict) -> None:
-    with (RUN / "metrics.csv").open(newline="") as f:
-        rows = list(csv.DictReader(f))
-    falls = [r for r in rows if r["fell"] == "1" or r["jumped"] == "1"]
-    late = [r for r in falls if r["n_steps"] == "80"]  # (4.5 s - 0.5 s) / 50 ms
-    assert (len(rows), len(falls), len(late)) == (400, 131, 130)
-    assert rebuilt["fall_or_jump_after_last_step_share"] == 130 / 400
-    assert rebuilt["fall_or_jump_share"] == 131 / 400
-    # no evaluation kept its learner in session 10: no best policy, and no mean over none
-    best = rebuilt["best_evaluated_policy"]
-    assert best["per_seed"] == {"0": None, "1": None} and best["momentum_mean"] is None
-    avg = rebuilt["tail_averaged_policy"]  # nor a tail-averaged one
-    assert avg["seeds_without_averaged_policy"] == [0, 1] and avg["ratio"] is None
+def test_the_shares_are_the_rows_counted(rebuilt: dict) -> None:
+    rows = _rows(RUN / "metrics.csv")
+    config = json.loads((RUN / "config.json").read_text())
+    population = config["learner"]["population"]
+    whole = -(-rebuilt["episodes"] // population) * population  # whole generations: 63 x 16
+    assert len(rows) == rebuilt["training_episodes_total"] == len(config["run"]["seeds"]) * whole
+    falls = sum(r["fell"] == "1" or r["jumped"] == "1" for r in rows)
+    assert rebuilt["fall_or_jump_share"] == pytest.approx(falls / len(rows))
+    assert 0.0 < rebuilt["fall_or_jump_share"] < 1.0
+
+
+def test_the_milestones_are_the_first_standing_plays_at_that_ratio(rebuilt: dict) -> None:
+    base = rebuilt["baseline_momentum"]
+    for seed, at in rebuilt["episodes_to_ratio"]["2.0"].items():
+        plays = [
+            r
+            for r in _rows(RUN / f"seed_{seed}" / "evals.csv")
+            if r["fell"] == "0" and r["jumped"] == "0" and float(r["momentum"]) >= 2.0 * base
+        ]
+        first = int(plays[0]["episode"]) if plays else None
+        assert at == first, seed
 
 
 def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
@@ -77,5 +70,4 @@ def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
     assert (
         f"{rebuilt['learned_momentum_mean']:.4f} +- {rebuilt['learned_momentum_std']:.4f}" in text
     )
-    assert "(32.5% after the last learning step);  final policies: 0 falls, 0 jumps" in text
-    assert "best standing evaluation n/a" in text and "none for seeds [0, 1]" in text
+    assert f"ratio {rebuilt['best_evaluated_policy']['ratio']:.2f}" in text
