@@ -16,12 +16,16 @@ from __future__ import annotations
 import ctypes
 import gc
 import os
+import subprocess
+import sys
 
 import pybullet as pb
 import pytest
 from hoapcom.sim.config import TaskConfig
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.policies import HoldPolicy
+
+from ..conftest import REPO
 
 # 220 control ticks from the 0.5 s start snapshot; the ball is still struck
 SHORT = TaskConfig(punch_start=1.0, episode_length=1.6, reward_time_offset=0.5)
@@ -83,25 +87,54 @@ def test_episodes_leave_no_saved_state_body_or_constraint_behind(env) -> None:
     assert before[1:] == (3, 0)  # floor, robot, ball; no constraint
 
 
-def test_the_controller_state_restore_does_not_grow_native_memory(env) -> None:
+def _growth_kb(what: str) -> float:
+    """RSS growth [kB] of one measurement, made in this process (see the two tests below)."""
+    e = PunchEnv(SHORT)
+    try:
+        for _ in range(2):  # the start snapshot, then one episode as every later one
+            run_episode(e, HoldPolicy())
+        if what == "restore":
+            ctl = e.controller
+            state = ctl.get_state()
+            for _ in range(500):
+                ctl.set_state(state)
+            r0 = _trimmed_rss_kb()
+            for _ in range(20_000):
+                ctl.set_state(state)
+        else:
+            r0 = _trimmed_rss_kb()
+            for _ in range(30):
+                _, out = run_episode(e, HoldPolicy())
+            assert out.hit and not (out.fell or out.jumped)
+        return _rss_kb() - r0
+    finally:
+        e.close()
+
+
+def _growth_in_a_fresh_process(what: str) -> float:
+    """Measured in a new interpreter: in the test process, other tests' worlds and buffers move
+    the resident set size by more than the bounds."""
+    code = f"from tests.sim.test_memory import _growth_kb; print(_growth_kb({what!r}))"
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return float(proc.stdout.strip().splitlines()[-1])
+
+
+def test_the_controller_state_restore_does_not_grow_native_memory() -> None:
     """``set_state`` runs the per-tick kinematics update once: 20 000 calls leaked ~1.5 MB, the
     fixed code grows by 0 kB."""
-    ctl = env.controller
-    state = ctl.get_state()
-    for _ in range(500):
-        ctl.set_state(state)
-    r0 = _trimmed_rss_kb()
-    for _ in range(20_000):
-        ctl.set_state(state)
-    growth = _rss_kb() - r0
+    growth = _growth_in_a_fresh_process("restore")
     assert growth < 400.0, f"RSS grew by {growth:.0f} kB over 20 000 controller restores"
 
 
-def test_a_long_lived_env_does_not_grow_native_memory(env) -> None:
+def test_a_long_lived_env_does_not_grow_native_memory() -> None:
     """30 short episodes: the leak gave ~580 kB of RSS growth, the fixed code ~5-15 kB."""
-    r0 = _trimmed_rss_kb()
-    for _ in range(30):
-        _, out = run_episode(env, HoldPolicy())
-    growth = _rss_kb() - r0
-    assert out.hit and not (out.fell or out.jumped)
+    growth = _growth_in_a_fresh_process("episodes")
     assert growth < 160.0, f"RSS grew by {growth:.0f} kB over 30 short episodes"
