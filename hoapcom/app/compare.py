@@ -102,7 +102,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "best_standing_deterministic_ratio": best_det,
         "training_fall_or_jump_share": summary.get("fall_or_jump_share"),
         "final_foot_tilt_max_deg": max(t for t in tilts if t is not None),
-        "wall_seconds": summary.get("wall_seconds"),
+        "wall_seconds": _wall(summary, learner.episodic),
         "robustness": rob,
         "best_standing_play": best_row,
     }
@@ -116,6 +116,17 @@ def _evals(run: Path, seed: int) -> list[dict[str, Any]]:
     if not rows or rows[-1]["episode"] < final["episode"]:
         rows.append({"episode": final["episode"], **final["outcome"]})
     return sorted((r for r in rows if r.get("momentum") is not None), key=lambda r: r["episode"])
+
+
+def _wall(summary: dict[str, Any], episodic: bool) -> float | None:
+    """The run's wall time [s]: the sittings' (``wall_seconds``); an episodic run trains its
+    seeds in turn, so their summed training time is a lower bound that also covers a sitting
+    whose record a hard kill lost."""
+    wall = summary.get("wall_seconds")
+    train = summary.get("train_wall_seconds")
+    if episodic and train is not None:
+        return max(float(wall or 0.0), float(train))
+    return wall
 
 
 def _seed_metrics(run: Path, seed: int) -> list[dict[str, Any]]:
