@@ -26,16 +26,18 @@ Then, in the same run:
 - **collision shapes, before/after** (``--ab-rounds``): the hold episode's CPU time
   (``time.process_time``) on a world with every collision shape of the URDF loaded (the links
   that cannot touch anything in a group nothing collides with: what ``World`` did before) and on
-  today's ``World`` (collision shapes on the soles and the striker links only), alternating
-  A/B, B/A from round to round; medians, their ratio, and whether both give the same momentum
-  and trajectory bit for bit. Each round also times a **yardstick**: a fixed bare-PyBullet
+  today's ``World`` (collision shapes on the soles and the striker links only), and on
+  today's ``World`` with ``merge_fixed_links`` (the fixed-joint links merged into their
+  parents), in alternating order from round to round; medians, their ratios, whether the first
+  two give the same momentum and trajectory bit for bit, and the merged world's change of the
+  hold momentum. Each round also times a **yardstick**: a fixed bare-PyBullet
   scene (``r2d2.urdf`` of ``pybullet_data`` on a plane, 5000 steps of 0.2 ms after 1000 of
   settling) that no change of this project touches; the episode times are also given in
   yardsticks, which takes out most of what the machine's load does to the absolute times;
 - **cost split of a physics step**: ``World.step`` (``pd_torque``) over the same ticks from
   the standing state (``--split-ticks``), once as it is and once with
   ``pybullet.stepSimulation`` timed alone (wrapped); the Python part (the PD from the joint
-  states, torques out, ball holder) is the difference. For both worlds, alternating, as many
+  states, torques out, ball holder) is the difference. For the three worlds, alternating, as many
   rounds as ``--ab-rounds``; medians.
 """
 
@@ -69,6 +71,7 @@ class AllShapesWorld(World):
 
     def _load_robot(self, position: list[float]) -> int:
         c = self.client
+        self.frames = {f.name: (f.name, np.eye(4)) for f in self.robot.model.frames}  # unmerged
         body = pb.loadURDF(
             str(self.robot.urdf_path),
             position,
@@ -195,16 +198,21 @@ def _step_split(worlds: dict[str, World], n_ticks: int, rounds: int) -> dict[str
 
 
 def run_collision_ab(rounds: int, split_ticks: int) -> dict:
-    """The hold episode before (all collision shapes) and after (soles and strikers only),
-    alternating, with the yardstick in every round; and the step split of both worlds."""
-    envs = {"before": _env_with(AllShapesWorld), "after": PunchEnv()}
+    """The hold episode before (all collision shapes), after (soles and strikers only) and
+    merged (also ``merge_fixed_links``), in alternating order, with the yardstick in every
+    round; and the step split of the three worlds."""
+    envs = {
+        "before": _env_with(AllShapesWorld),
+        "after": PunchEnv(),
+        "merged": PunchEnv(world=WorldConfig(merge_fixed_links=True)),
+    }
     played = {k: _hold_cpu(e)[2] for k, e in envs.items()}  # warm-up and the replay check
     identical = played["before"] == played["after"]
-    cpu: dict[str, list[float]] = {"before": [], "after": [], "yardstick": []}
-    wall: dict[str, list[float]] = {"before": [], "after": []}
+    cpu: dict[str, list[float]] = {k: [] for k in (*envs, "yardstick")}
+    wall: dict[str, list[float]] = {k: [] for k in envs}
     _yardstick()  # warm-up
     for r in range(rounds):
-        order = ("before", "after") if r % 2 == 0 else ("after", "before")
+        order = list(envs) if r % 2 == 0 else list(envs)[::-1]
         cpu["yardstick"].append(_yardstick())
         for k in order:
             c, w, res = _hold_cpu(envs[k])
@@ -238,6 +246,14 @@ def run_collision_ab(rounds: int, split_ticks: int) -> dict:
         "step_split_ticks": split_ticks,
         "step_simulation_after_over_before": split["after"]["step_simulation_us"]
         / split["before"]["step_simulation_us"],
+        "merged_over_before_cpu": med["merged"] / med["before"],
+        "merged_over_before_in_yardsticks": float(np.median(in_yard["merged"]))
+        / float(np.median(in_yard["before"])),
+        "merged_over_after_cpu": med["merged"] / med["after"],
+        "merged_hold_momentum": played["merged"][0],
+        "merged_momentum_relative_change": played["merged"][0] / played["after"][0] - 1.0,
+        "step_simulation_merged_over_after": split["merged"]["step_simulation_us"]
+        / split["after"]["step_simulation_us"],
     }
 
 
@@ -461,7 +477,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{ab['after_over_before_cpu']:.3f}x ({ab['after_over_before_in_yardsticks']:.3f}x in "
         f"yardsticks of {med['yardstick']:.3f} s); bit-identical: {ab['bit_identical']}"
     )
-    for k in ("before", "after"):
+    print(
+        f"fixed links merged too: {med['merged']:.3f} s, {ab['merged_over_before_cpu']:.3f}x of "
+        f"all shapes ({ab['merged_over_before_in_yardsticks']:.3f}x in yardsticks), "
+        f"{ab['merged_over_after_cpu']:.3f}x of soles and strikers only; hold momentum "
+        f"{ab['merged_hold_momentum']:.10f} kg m/s "
+        f"({ab['merged_momentum_relative_change']:+.1e} relative)"
+    )
+    for k in ("before", "after", "merged"):
         sp = ab["step_split_us"][k]
         print(
             f"step split ({k}): {sp['per_step_us']:.1f} us per physics step = stepSimulation "

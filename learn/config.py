@@ -118,6 +118,29 @@ class LearnerConfig(Config):
         choices=COVARIANCES,
         doc="cmaes: full, diagonal (separable CMA-ES), auto = diagonal from 100 weights on",
     )
+    tilt_constraint_deg: float = setting(
+        0.0,
+        ge=0.0,
+        unit="deg",
+        doc="cmaes: > 0 makes the largest sole tilt of an episode a constraint of the search, "
+        "tilt <= this, handled by cma's augmented Lagrangian; the candidates are then played "
+        "without the heel rule (task.max_foot_tilt_deg), which still judges every reported "
+        "play; 0 = off (a heel past the rule is a fall in the return)",
+    )
+    restart_episodes: int = setting(
+        0,
+        ge=0,
+        doc="cmaes: after this many training episodes (rounded up to whole generations), "
+        "restart CMA-ES around the best standing play so far, a local search whose mean is "
+        "then the policy; 0 = off",
+    )
+    restart_sigma_factor: float = setting(
+        0.1,
+        gt=0.0,
+        le=1.0,
+        doc="cmaes restart: the local search's initial step, this factor times each weight's "
+        "search std at the restart",
+    )
     pgpe_lr_mean: float = setting(
         3.0,
         gt=0.0,
@@ -141,6 +164,18 @@ class LearnerConfig(Config):
 
     def _validate(self) -> None:
         """The rules between fields."""
+        if self.tilt_constraint_deg > 0.0 and self.kind != "cmaes":
+            self._fail(
+                "tilt_constraint_deg",
+                self.tilt_constraint_deg,
+                f"0 for learner.kind = {self.kind!r} (the tilt constraint is a cmaes option)",
+            )
+        if self.restart_episodes and self.kind != "cmaes":
+            self._fail(
+                "restart_episodes",
+                self.restart_episodes,
+                f"0 for learner.kind = {self.kind!r} (the restart is a cmaes option)",
+            )
         if self.kind == "pgpe" and self.population % 2:
             self._fail("population", self.population, "an even integer for pgpe (symmetric pairs)")
         for lo, hi in (("x_low", "x_high"), ("t_low", "t_high"), ("action_low", "action_high")):
@@ -166,6 +201,11 @@ class LearnerConfig(Config):
             )
         if not math.isfinite(self.alpha_theta):
             self._fail("eta", self.eta, "a number with eta * sigma**2 < inf")
+
+    @property
+    def restart_generation(self) -> int:
+        """The generation before which CMA-ES restarts (0: no restart)."""
+        return -(-self.restart_episodes // self.population) if self.restart_episodes else 0
 
     @property
     def episodic(self) -> bool:

@@ -39,6 +39,8 @@ class EpisodicLearner(ABC):
     kind: ClassVar[str]
     format: ClassVar[str]
     version: ClassVar[int] = 1
+    #: whether tell() takes one inequality constraint per candidate (see :meth:`tell`)
+    constrained: bool = False
 
     def __init__(
         self,
@@ -117,26 +119,65 @@ class EpisodicLearner(ABC):
             self._pending = cand
         return self._pending
 
-    def tell(self, returns: Any) -> None:
-        """Report the episode returns of the asked candidates, in the order ask() gave them."""
+    def tell(
+        self,
+        returns: Any,
+        constraints: Any = None,
+        mean: tuple[float, float] | None = None,
+    ) -> None:
+        """Report the episode returns of the asked candidates, in the order ask() gave them.
+
+        A :attr:`constrained` learner also needs each candidate's constraint value
+        ``constraints`` (population,), feasible when <= 0, and ``mean`` = (return, constraint
+        value) of the current mean :attr:`theta` played this generation, before the update.
+        """
         if self._pending is None:
             raise LearnError(f"{self.kind}: tell() without a preceding ask()")
-        r = np.asarray(returns, dtype=float)
-        if r.shape != (self.population,):
-            raise StateError(
-                f"{self.kind}: tell() needs {self.population} returns (one per candidate, in "
-                f"order), got shape {r.shape}"
-            )
-        if not np.isfinite(r).all():
-            raise divergence(
-                "episode return",
-                episode=self.episodes,
-                detail=f"returns {r.tolist()}",
-                hint="the environment returned it: check the simulator / reward computation",
-            )
-        self._update(self._pending, r)
+        r = self._finite_per_candidate("returns", returns)
+        if not self.constrained:
+            if constraints is not None or mean is not None:
+                raise LearnError(
+                    f"{self.kind}: this learner takes no constraint (build it constrained, "
+                    "or tell() the returns only)"
+                )
+            self._update(self._pending, r)
+        else:
+            if constraints is None or mean is None:
+                raise LearnError(
+                    f"{self.kind}: a constrained learner needs tell(returns, constraints, "
+                    "mean=(mean return, mean constraint))"
+                )
+            g = self._finite_per_candidate("constraints", constraints)
+            m = np.asarray(mean, dtype=float)
+            if m.shape != (2,) or not np.isfinite(m).all():
+                raise StateError(
+                    f"{self.kind}: mean must be (return, constraint value) of the mean policy, "
+                    f"two finite numbers, got {mean!r}"
+                )
+            self._update_constrained(self._pending, r, g, (float(m[0]), float(m[1])))
         self._pending = None
         self.generation += 1
+
+    def _finite_per_candidate(self, what: str, values: Any) -> np.ndarray:
+        v = np.asarray(values, dtype=float)
+        if v.shape != (self.population,):
+            raise StateError(
+                f"{self.kind}: tell() needs {self.population} {what} (one per candidate, in "
+                f"order), got shape {v.shape}"
+            )
+        if not np.isfinite(v).all():
+            raise divergence(
+                "episode return" if what == "returns" else f"candidate {what}",
+                episode=self.episodes,
+                detail=f"{what} {v.tolist()}",
+                hint="the environment returned it: check the simulator / reward computation",
+            )
+        return v
+
+    def _update_constrained(
+        self, candidates: np.ndarray, returns: np.ndarray, g: np.ndarray, mean: tuple[float, float]
+    ) -> None:  # pragma: no cover - only constrained subclasses are built constrained
+        raise NotImplementedError
 
     @property
     def candidates_shape(self) -> tuple[int, int]:

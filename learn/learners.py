@@ -48,7 +48,13 @@ def make_episodic_learner(
             shaping=config.pgpe_shaping,
         )
     return CMAES(
-        n, config.population, config.sigma, rng, theta0, covariance=config.cmaes_covariance
+        n,
+        config.population,
+        config.sigma,
+        rng,
+        theta0,
+        covariance=config.cmaes_covariance,
+        constrained=config.tilt_constraint_deg > 0.0,
     )
 
 

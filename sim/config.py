@@ -63,6 +63,12 @@ class WorldConfig(Config):
     solver_iterations: int = setting(
         50, ge=1, le=1000, doc="PyBullet numSolverIterations (its default)"
     )
+    merge_fixed_links: bool = setting(
+        False,
+        doc="PyBullet gets the robot with every fixed-joint link merged into its parent "
+        "(hoapcom.sim.urdf_merge: the same mass matrix, fewer links per contact row, about 10 % "
+        "less time per physics step); contact forces then differ at rounding level",
+    )
     servo_position_gain: float = setting(
         0.3, gt=0.0, doc="position servos: PyBullet positionGain (Kp dt of its velocity motor)"
     )

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 import pybullet as pb
 from hoapcom.sim.config import WorldConfig
+from hoapcom.sim.urdf_merge import FrameMap, merge_fixed_links
 
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot, load_hoap2
@@ -63,9 +64,16 @@ def set_process_globals(client: int) -> None:
     pb.setInternalSimFlags(INTERNAL_SIM_FLAGS, physicsClientId=client)
 
 
-def contact_only_urdf(urdf_path: Path, keep: tuple[str, ...]) -> str:
+def contact_only_urdf(
+    urdf_path: Path, keep: tuple[str, ...], merge: bool = False
+) -> tuple[str, FrameMap]:
     """The URDF text of ``urdf_path`` with every ``<collision>`` removed except those of the
-    links named in ``keep``; relative mesh file names are made absolute."""
+    links named in ``keep``, relative mesh file names made absolute, and the frame map (every
+    original link -> the link that carries it, at a fixed offset).
+
+    ``merge``: every fixed joint's child merged into its parent
+    (:func:`hoapcom.sim.urdf_merge.merge_fixed_links`); otherwise the map is the identity.
+    """
     root = ET.parse(urdf_path).getroot()
     names = {link.get("name") for link in root.iter("link")}
     missing = sorted(set(keep) - names)
@@ -79,7 +87,11 @@ def contact_only_urdf(urdf_path: Path, keep: tuple[str, ...]) -> str:
         fn = mesh.get("filename")
         if fn and "://" not in fn and not os.path.isabs(fn):
             mesh.set("filename", str((urdf_path.parent / fn).resolve()))
-    return ET.tostring(root, encoding="unicode")
+    if merge:
+        root, frames = merge_fixed_links(root)
+    else:
+        frames = {n: (n, np.eye(4)) for n in names if n is not None}
+    return ET.tostring(root, encoding="unicode"), frames
 
 
 @dataclass
@@ -152,8 +164,9 @@ class World:
         for j, i in zip(self.joint_ids, self.joint_order, strict=True):
             pb.resetJointState(self.body, j, q0[i], physicsClientId=c)
         # in link order (the order Bullet's broadphase re-adds them in)
-        for link in sorted(self.link_index[n] for n in self.contact_links):
-            if self.link_names[link] in self.robot.feet:
+        soles = {self.carrier(n) for n in self.robot.feet}
+        for link in sorted(soles | {self.carrier(n) for n in _STRIKER_LINKS}):
+            if link in soles:
                 group, mask = _SOLE, _FLOOR
                 pb.changeDynamics(
                     self.body, link, lateralFriction=cfg.floor_friction, physicsClientId=c
@@ -161,11 +174,8 @@ class World:
             else:
                 group, mask = _STRIKER, _BALL
             pb.setCollisionFilterGroupMask(self.body, link, group, mask, physicsClientId=c)
-        self._sole_links = (
-            self.link_index[self.robot.feet[0]],
-            self.link_index[self.robot.feet[1]],
-        )
-        self._striker_links = tuple(self.link_index[n] for n in _STRIKER_LINKS)
+        self._sole_links = (self.carrier(self.robot.feet[0]), self.carrier(self.robot.feet[1]))
+        self._striker_links = tuple(sorted({self.carrier(n) for n in _STRIKER_LINKS}))
         base = pb.getDynamicsInfo(self.body, -1, physicsClientId=c)
         self._base_inertial_pos = np.array(base[3])
         self._base_inertial_quat = np.array(base[4])
@@ -196,7 +206,10 @@ class World:
         )
         # The ball is intangible until the punch starts and the fist is behind it (``release``):
         # whatever the body does before the stroke cannot touch it (docs/sim.md).
-        self._fist_link = self.link_index[self.robot.hand]
+        self._fist_link = self.carrier(self.robot.hand)
+        off = self.frames[self.robot.hand][1][:3, 3]
+        # the fist tip in its carrier link's frame (None: it is that link's origin)
+        self._fist_offset = [float(x) for x in off] if off.any() else None
         self.ball_released = False
         pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=c)
         self._ball_lift = (
@@ -213,8 +226,11 @@ class World:
 
     # -- set-up helpers -------------------------------------------------------------------------
     def _load_robot(self, position: list[float]) -> int:
-        """Load the robot's URDF with collision shapes on :attr:`contact_links` only."""
-        text = contact_only_urdf(Path(self.robot.urdf_path), self.contact_links)
+        """Load the robot's URDF with collision shapes on :attr:`contact_links` only (and its
+        fixed links merged if ``config.merge_fixed_links``); sets :attr:`frames`."""
+        text, self.frames = contact_only_urdf(
+            Path(self.robot.urdf_path), self.contact_links, merge=self.config.merge_fixed_links
+        )
         fd, tmp = tempfile.mkstemp(prefix="hoap2_contact_", suffix=".urdf")
         try:
             with os.fdopen(fd, "w") as f:
@@ -228,6 +244,11 @@ class World:
             )
         finally:
             os.unlink(tmp)
+
+    def carrier(self, frame: str) -> int:
+        """The PyBullet link index that carries the robot's link ``frame`` (itself, or with
+        ``merge_fixed_links`` the link it was merged into, at offset ``frames[frame][1]``)."""
+        return self.link_index[self.frames[frame][0]]
 
     def pd_damping(self) -> np.ndarray:
         """Per-joint servo damping (n,) N m s/rad: ``2 zeta sqrt(kp I_i)``.
@@ -304,7 +325,11 @@ class World:
         if t < punch_start:
             return False
         c = self.client
-        fist_x = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)[4][0]
+        st = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)
+        if self._fist_offset is None:
+            fist_x = st[4][0]
+        else:
+            fist_x = pb.multiplyTransforms(st[4], st[5], self._fist_offset, [0, 0, 0, 1])[0][0]
         if fist_x < self.ball_home[0] - self.config.ball_radius and self.ball_clearance() > 0.0:
             pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, _STRIKER, physicsClientId=c)
             self.ball_released = True

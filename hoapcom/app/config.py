@@ -271,6 +271,15 @@ class RunConfig(Config):
                 rule.append(f"{self.task.recovery_time:g} s stand counted")
             if self.task.max_foot_tilt_deg:
                 rule.append(f"heel lift > {self.task.max_foot_tilt_deg:g} deg a fall")
+            if c.restart_episodes:
+                rule.append(
+                    f"restart around the best standing play after {c.restart_episodes} episodes "
+                    f"(step x {c.restart_sigma_factor:g})"
+                )
+            if c.tilt_constraint_deg:
+                rule.append(
+                    f"sole tilt <= {c.tilt_constraint_deg:g} deg a constraint of the search"
+                )
             return (
                 f"{self.episodes_to_train} episodes ({self.generations} "
                 f"generation{'s' if self.generations != 1 else ''} of {c.population}) x seeds "

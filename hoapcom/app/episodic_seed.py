@@ -13,6 +13,9 @@ as an actor-critic seed:
 - ``seed_N/checkpoint.npz``: learner state (with its generator), both tables, wall time;
 - ``seed_N/final_eval.json``: the final mean played under the run's rules, and, if those
   differ from the paper's, under the paper's own rule too (``paper_rule``);
+- with ``learner.restart_episodes`` (CMA-ES), the strategy restarts once, before the first
+  generation past that many episodes, around the best standing play so far (a local search);
+  the restart is part of the learner's checkpoint;
 - ``seed_N/best.npz`` and ``best_eval.json``: the best standing play of the whole training,
   candidate or mean (:data:`hoapcom.app.selections.BEST_PLAY_SELECTION`), as a seed checkpoint
   whose policy weights are that play's; ``python -m hoapcom.evaluate --policy`` replays it.
@@ -21,6 +24,7 @@ as an actor-critic seed:
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -69,6 +73,26 @@ def paper_rule_config(config: RunConfig) -> RunConfig | None:
     if all(getattr(task, k) == v for k, v in PAPER_RULE.items()):
         return None
     return config.replace(task=task.replace(**PAPER_RULE))
+
+
+def training_config(config: RunConfig) -> RunConfig:
+    """The rules the candidates are played by: the run's, or, with a tilt constraint
+    (``learner.tilt_constraint_deg > 0``), the run's without the heel rule, so that a candidate
+    that tilts a sole past it plays on and its return and tilt stay informative."""
+    if config.learner.tilt_constraint_deg > 0.0 and config.task.max_foot_tilt_deg != 0.0:
+        return config.replace(task=config.task.replace(max_foot_tilt_deg=0.0))
+    return config
+
+
+def judged(config: RunConfig, play: Play) -> Play:
+    """play as the run's heel rule judges it: played without that rule (a tilt-constrained
+    run), a sole tilted past ``task.max_foot_tilt_deg`` marks it fallen (its momentum and
+    return stay as played)."""
+    limit = config.task.max_foot_tilt_deg
+    tilt = play.outcome.get("foot_tilt_max_deg")
+    if training_config(config) is config or not limit or tilt is None or tilt <= limit:
+        return play
+    return dataclasses.replace(play, outcome={**play.outcome, "fell": True})
 
 
 def _new_learner(config: RunConfig, seed: int) -> EpisodicLearner:
@@ -227,15 +251,31 @@ def train_episodic_seed(
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
         report(("start", seed, learner.episodes))
+        restart_at = config.learner.restart_generation
         while learner.generation < config.generations:
+            if (
+                restart_at
+                and learner.generation == restart_at
+                and restart_at not in getattr(learner, "restarts", [restart_at])
+            ):
+                # the local phase: around the best standing play so far (else the mean)
+                around = learner.theta if best is None else best.theta
+                learner.restart(np.array(around), config.learner.restart_sigma_factor)
             candidates = learner.ask()
             e0 = learner.episodes
             t0 = time.perf_counter()
             plays_theta = [np.array(learner.theta), *candidates]
             plays = executor.play(plays_theta)
             dt = time.perf_counter() - t0
+            returns = [p.episode_return for p in plays]
+            if learner.constrained:
+                limit = config.learner.tilt_constraint_deg
+                g = [float(p.outcome["foot_tilt_max_deg"]) - limit for p in plays]
+                learner.tell(returns[1:], g[1:], mean=(returns[0], g[0]))
+            else:
+                learner.tell(returns[1:])
+            plays = [judged(config, p) for p in plays]
             mean, cand = plays[0], plays[1:]
-            learner.tell([p.episode_return for p in cand])
             new_rows = [
                 metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
                 for i, p in enumerate(cand)
@@ -274,23 +314,48 @@ def train_episodic_seed(
             )
             if on_generation is not None:
                 on_generation(seed, learner.generation)
-        if evaluate and not final_eval_done(out, config, seed, learner.episodes):
-            _final_eval(out, config, seed, learner, executor, env_factory)
-        if evaluate:
+        if not evaluate:
+            return
+        # the reported plays follow the run's own rules (the candidates' may differ)
+        rules = executor if training_config(config) is config else None
+        try:
+            if rules is None:
+                rules = InProcessExecutor(config, env_factory)
+            _evaluate(out, config, seed, learner, rows, evals, wall, best, rules, env_factory)
+        finally:
+            if rules is not executor and rules is not None:
+                rules.close()
 
-            def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-                p = executor.play([np.asarray(policy.theta)])[0]
-                return p.outcome, p.trajectory
 
-            rec = SeedRecord(
-                out,
-                config,
-                seed,
-                learner.state_dict(),
-                rows,
-                evals,
-                wall,
-                play_deterministic,
-                best_play=None if best is None else best.to_payload(),
-            )
-            write_selections(rec)
+def _evaluate(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    learner: EpisodicLearner,
+    rows: list,
+    evals: list,
+    wall: float,
+    best: BestPlay | None,
+    executor: RolloutExecutor,
+    env_factory: Callable[[RunConfig], Any] | None,
+) -> None:
+    """The final mean's evaluation and the selections, played on ``executor``."""
+    if not final_eval_done(out, config, seed, learner.episodes):
+        _final_eval(out, config, seed, learner, executor, env_factory)
+
+    def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+        p = executor.play([np.asarray(policy.theta)])[0]
+        return p.outcome, p.trajectory
+
+    rec = SeedRecord(
+        out,
+        config,
+        seed,
+        learner.state_dict(),
+        rows,
+        evals,
+        wall,
+        play_deterministic,
+        best_play=None if best is None else best.to_payload(),
+    )
+    write_selections(rec)

@@ -23,7 +23,7 @@ from typing import Any
 from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
-from hoapcom.app.episodic_seed import train_episodic_seed
+from hoapcom.app.episodic_seed import train_episodic_seed, training_config
 from hoapcom.app.rollouts import RolloutExecutor, make_executor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
 from hoapcom.learn import CheckpointError, DivergenceError
@@ -261,7 +261,8 @@ def run_episodic(
     seeds = [j for j in jobs if j.kind == "seed"]
     if not seeds:
         return failures
-    executor = backend_executor(config, workers, env_factory, backend)
+    # the candidates' rules (a tilt-constrained run plays them without the heel rule)
+    executor = backend_executor(training_config(config), workers, env_factory, backend)
     try:
         for j in seeds:
             f = run_guarded(

@@ -61,11 +61,27 @@ def _assert_same_run(a: Path, b: Path) -> None:
     assert _rows(a / "seed_0" / "evals.csv") == _rows(b / "seed_0" / "evals.csv")
 
 
-@pytest.fixture(scope="module", params=["cmaes", "pgpe"])
+#: the learners run end to end: the kind and its extra settings (cmaes-tilt: the sole tilt as
+#: a constraint, tight enough that some candidates violate it)
+VARIANTS = {
+    "cmaes": ("cmaes",),
+    "pgpe": ("pgpe",),
+    "cmaes-tilt": ("cmaes", "learner.tilt_constraint_deg=0.05"),
+    "cmaes-restart": ("cmaes", f"learner.restart_episodes={POP}"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(VARIANTS))
 def run_1w(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp(f"episodic_{request.param}") / "one"
-    train.run_training(_config(request.param), out, progress=False, workers=1, figures=False)
+    cfg = _config(*VARIANTS[request.param])
+    train.run_training(cfg, out, progress=False, workers=1, figures=False)
     return out
+
+
+def _config_of(run: Path) -> RunConfig:
+    """The configuration run was trained with (from its config.json)."""
+    return RunConfig.from_dict(json.loads((run / "config.json").read_text()))
 
 
 def _kind(run: Path) -> str:
@@ -103,7 +119,7 @@ def test_run_folder_of_an_episodic_learner(run_1w: Path) -> None:
 
 def test_two_workers_give_the_same_bits(run_1w: Path, tmp_path: Path) -> None:
     out = tmp_path / "two"
-    train.run_training(_config(_kind(run_1w)), out, progress=False, workers=2, figures=False)
+    train.run_training(_config_of(run_1w), out, progress=False, workers=2, figures=False)
     _assert_same_run(out, run_1w)
     a = json.loads((out / "summary.json").read_text())
     b = json.loads((run_1w / "summary.json").read_text())
@@ -130,7 +146,7 @@ def test_interrupted_in_a_generation_then_resumed_gives_the_same_bits(
     run_1w: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "int"
-    cfg = _config(_kind(run_1w))
+    cfg = _config_of(run_1w)
     # the hold baseline, then generation 1 (1 mean + 4 candidates), then 2 plays into gen 2
     _Interrupting.resets_left = 1 + (1 + POP) + 3
     with pytest.raises(KeyboardInterrupt):
@@ -148,6 +164,9 @@ def test_killed_cli_run_resumes_to_the_same_bits(run_1w: Path, tmp_path: Path) -
     args = ["--out", str(out), "--no-progress", "--workers", "2", "--no-figures"]
     for s in [*EPISODIC, f"learner.kind={kind!r}"]:
         args += ["--set", s]
+    learner = _config_of(run_1w).learner
+    args += ["--set", f"learner.tilt_constraint_deg={learner.tilt_constraint_deg!r}"]
+    args += ["--set", f"learner.restart_episodes={learner.restart_episodes!r}"]
     proc = _spawn_train(args)
     log = out / "seed_0" / "metrics.csv"
     deadline = time.monotonic() + 180
@@ -166,15 +185,19 @@ def test_a_run_of_one_kind_resumed_as_another_is_refused(run_1w: Path, tmp_path:
     other = "pgpe" if _kind(run_1w) == "cmaes" else "cmaes"
     with pytest.raises(RunConfigError, match="learner.kind"):
         train.run_training(
-            _config(_kind(run_1w)),
+            _config_of(run_1w),
             run_1w,
             resume=True,
-            resume_overrides=lambda c: c.replace(learner=c.learner.replace(kind=other)),
+            resume_overrides=lambda c: c.replace(
+                learner=c.learner.replace(kind=other, tilt_constraint_deg=0.0, restart_episodes=0)
+            ),
             progress=False,
         )
     # a checkpoint file of one kind under a config of the other: a typed error naming both
     ck = read_seed_checkpoint(run_1w / "seed_0" / "checkpoint.npz")
-    ck.config = ck.config.replace(learner=ck.config.learner.replace(kind=other))
+    ck.config = ck.config.replace(
+        learner=ck.config.learner.replace(kind=other, tilt_constraint_deg=0.0, restart_episodes=0)
+    )
     with pytest.raises(CheckpointError, match=f"learner.kind = '{other}'"):
         ck.learner()
 
@@ -197,7 +220,7 @@ def test_extending_a_finished_run_continues_its_generations(run_1w: Path, tmp_pa
 
     out = tmp_path / "ext"
     shutil.copytree(run_1w, out)
-    cfg = _config(_kind(run_1w))
+    cfg = _config_of(run_1w)
     train.run_training(
         cfg,
         out,
@@ -271,9 +294,12 @@ def test_presets() -> None:
     assert cma.learner.kind == "cmaes" and pgpe.learner.kind == "pgpe"
     assert cma.sim_dict() == pgpe.sim_dict()  # the same rule ...
     assert cma.task.recovery_time == 1.0 and cma.task.max_foot_tilt_deg == 2.0
-    assert cma.run_dict() == pgpe.run_dict()  # ... budget and seeds
+    # ... seeds, and PGPE's budget is the CMA-ES global search's, before its local restart
+    assert cma.run_dict() == {**pgpe.run_dict(), "episodes": 1328}
+    assert cma.learner.restart_episodes == pgpe.episodes_to_train == 1008
+    assert cma.episodes_to_train == 1008 + 20 * cma.learner.population
     differ = {k for k, v in cma.learner.to_dict().items() if pgpe.learner.to_dict()[k] != v}
-    assert differ == {"kind", "cmaes_covariance"}  # ... and basis
+    assert differ == {"kind", "cmaes_covariance", "restart_episodes"}  # ... and basis
     assert not cma.init_from and "init_from" not in cma.to_dict()["run"]
 
 
@@ -317,3 +343,52 @@ def test_compare_gives_the_final_and_the_best_standing_play_a_row(
     assert final_line.startswith(f"| {_kind(run)}, final policy |") and "| 1/2 |" in final_line
     assert best_line.startswith(f"| {_kind(run)}, best standing play |")
     assert f"{best['ratio']:.2f}x" in best_line and "| 2/2 |" in best_line
+
+
+def test_a_tilt_constrained_run_plays_its_candidates_without_the_heel_rule() -> None:
+    from hoapcom.app.episodic_seed import judged, training_config
+    from hoapcom.app.rollouts import Play
+
+    plain = _config("cmaes")
+    assert training_config(plain) is plain
+    cons = _config("cmaes", "learner.tilt_constraint_deg=1.5")
+    play_cfg = training_config(cons)
+    assert play_cfg.task.max_foot_tilt_deg == 0.0 and cons.task.max_foot_tilt_deg == 2.0
+    assert play_cfg.replace(task=cons.task) == cons  # nothing else changes
+    assert "sole tilt <= 1.5 deg a constraint" in cons.describe()
+
+    def play(tilt: float) -> Play:
+        outcome = {"fell": False, "jumped": False, "momentum": 0.05, "foot_tilt_max_deg": tilt}
+        return Play(outcome, {"t": [], "com_x_m": [], "action": [], "reward": []}, 0.0)
+
+    # the run's heel rule (2 deg) judges what was played without it
+    assert judged(cons, play(2.5)).outcome["fell"] is True
+    assert judged(cons, play(2.5)).outcome["momentum"] == 0.05
+    assert judged(cons, play(1.9)).outcome["fell"] is False
+    assert judged(plain, play(2.5)).outcome["fell"] is False  # played by the rule already
+
+
+def test_a_restart_leaves_the_generations_before_it_alone_and_starts_at_the_best_play(
+    tmp_path: Path,
+) -> None:
+    """cmaes with learner.restart_episodes = POP: generation 0 is the plain run's bit for bit;
+    the mean played at generation 1 is the best standing play of generation 0."""
+    plain, restarted = tmp_path / "plain", tmp_path / "restart"
+    train.run_training(_config("cmaes"), plain, progress=False, figures=False)
+    cfg = _config("cmaes", f"learner.restart_episodes={POP}")
+    train.run_training(cfg, restarted, progress=False, figures=False)
+    a, b = _rows(plain / "metrics.csv"), _rows(restarted / "metrics.csv")
+    assert a[:POP] == b[:POP] and a[POP:] != b[POP:]
+    ck = read_seed_checkpoint(restarted / "seed_0" / "checkpoint.npz")
+    learner = ck.learner()
+    assert learner.restarts == [1]
+    start = ck.learner_state["state"]["restart_thetas"][0]
+    evals = _rows(restarted / "seed_0" / "evals.csv", drop=())
+    stood = [
+        r for r in _rows(restarted / "seed_0" / "metrics.csv", drop=())[:POP] if r["fell"] == "0"
+    ]
+    stood += [evals[0]] if evals[0]["fell"] == "0" else []
+    best = max(stood, key=lambda r: float(r["momentum"]))
+    # the mean of generation 1 is the restart point, and it plays like that best play
+    assert float(evals[1]["momentum"]) == float(best["momentum"])
+    assert start.shape == (learner.n,)

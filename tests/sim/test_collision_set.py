@@ -3,6 +3,7 @@ shapes; any other link lets a body pass through it without a contact."""
 
 from __future__ import annotations
 
+import numpy as np
 import pybullet as pb
 import pytest
 from hoapcom.sim.world import World, contact_only_urdf
@@ -39,8 +40,11 @@ def test_only_the_soles_and_the_striker_links_have_collision_shapes(world: World
 
 def test_the_urdf_keeps_the_collision_shapes_of_the_kept_links_only() -> None:
     robot = load_hoap2()
-    text = contact_only_urdf(robot.urdf_path, ("l_sole", "r_forearm"))
+    text, frames = contact_only_urdf(robot.urdf_path, ("l_sole", "r_forearm"))
     assert text.count("<collision") == 3  # l_sole_0, r_forearm_0, r_forearm_1
+    assert all(
+        carrier == name and (pose == np.eye(4)).all() for name, (carrier, pose) in frames.items()
+    )
     assert text.count("<inertial") == robot.urdf_path.read_text().count("<inertial")
     with pytest.raises(RuntimeError, match="no link named"):
         contact_only_urdf(robot.urdf_path, ("l_sole", "head"))
