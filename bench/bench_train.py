@@ -7,6 +7,9 @@ temporary run folder without the evaluation episodes: 1 worker = one seed in-pro
 over the whole call (process start, world build and the first 0.5 s standing phase included)
 and per process from the episodes' own wall times (steady state). The load average is recorded
 because other work on the machine slows the 2-worker case most.
+
+Each worker count is timed on the default world and on the world with its fixed links merged
+(``world.merge_fixed_links``), one after the other, so that their ratio comes from one run.
 """
 
 from __future__ import annotations
@@ -22,16 +25,21 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, table, write_json  # noqa: E402
 
-from hoapcom.app.config import load_run_config  # noqa: E402
 from hoapcom.app.figures import read_metrics  # noqa: E402
+from hoapcom.app.sources import load_run_config  # noqa: E402
 from hoapcom.app.train import run_training  # noqa: E402
 
 
-def _case(workers: int, episodes: int) -> dict:
+def _case(workers: int, episodes: int, merged: bool = False) -> dict:
     seeds = list(range(workers))
     cfg = load_run_config(
         None,
-        [f"run.episodes={episodes}", f"run.seeds={seeds}", f"run.checkpoint_every={episodes}"],
+        [
+            f"run.episodes={episodes}",
+            f"run.seeds={seeds}",
+            f"run.checkpoint_every={episodes}",
+            f"world.merge_fixed_links={str(merged).lower()}",
+        ],
     )
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
@@ -43,6 +51,7 @@ def _case(workers: int, episodes: int) -> dict:
     n = len(rows)
     ep_wall = [float(r["wall_seconds"]) for r in rows]
     return {
+        "world": "fixed links merged" if merged else "default",
         "workers": workers,
         "seeds": len(seeds),
         "episodes": n,
@@ -59,12 +68,13 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=4, help="episodes per seed")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "train.json")
     a = ap.parse_args()
-    rows = [_case(1, a.episodes), _case(2, a.episodes)]
+    rows = [_case(w, a.episodes, m) for w in (1, 2) for m in (False, True)]
     write_json(a.out, {"machine": machine(), "episode_length_s": 4.5, "cases": rows})
     print(
         table(
             rows,
             [
+                ("world", "world", ""),
                 ("workers", "workers", ""),
                 ("episodes", "episodes", ""),
                 ("wall [s]", "elapsed_s", ".1f"),

@@ -95,6 +95,16 @@ class EpisodicLearner(ABC):
         """The current per-weight search std (n,) [units of theta] (for reports)."""
 
     @property
+    def restarts(self) -> list[int]:
+        """The generations at which the search was restarted (a learner without restarts:
+        none)."""
+        return []
+
+    def restart(self, theta: np.ndarray, sigma_factor: float) -> None:
+        """Restart the search around ``theta`` (learners that support it: CMA-ES)."""
+        raise LearnError(f"{self.kind}: this learner has no restart")
+
+    @property
     def episodes(self) -> int:
         """Candidate episodes told so far (generation * population)."""
         return self.generation * self.population

@@ -253,11 +253,7 @@ def train_episodic_seed(
         report(("start", seed, learner.episodes))
         restart_at = config.learner.restart_generation
         while learner.generation < config.generations:
-            if (
-                restart_at
-                and learner.generation == restart_at
-                and restart_at not in getattr(learner, "restarts", [restart_at])
-            ):
+            if restart_at and learner.generation == restart_at not in learner.restarts:
                 # the local phase: around the best standing play so far (else the mean)
                 around = learner.theta if best is None else best.theta
                 learner.restart(np.array(around), config.learner.restart_sigma_factor)

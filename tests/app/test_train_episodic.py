@@ -79,6 +79,13 @@ def run_1w(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
     return out
 
 
+def _learner_only(run: Path) -> None:
+    """The tests of what does not depend on the learner's options run for the plain learners
+    only (the option variants cover training, resume and the reported plays)."""
+    if run.parent.name.startswith(("episodic_cmaes-",)):
+        pytest.skip("covered by the plain learners")
+
+
 def _config_of(run: Path) -> RunConfig:
     """The configuration run was trained with (from its config.json)."""
     return RunConfig.from_dict(json.loads((run / "config.json").read_text()))
@@ -182,6 +189,7 @@ def test_killed_cli_run_resumes_to_the_same_bits(run_1w: Path, tmp_path: Path) -
 
 
 def test_a_run_of_one_kind_resumed_as_another_is_refused(run_1w: Path, tmp_path: Path) -> None:
+    _learner_only(run_1w)
     other = "pgpe" if _kind(run_1w) == "cmaes" else "cmaes"
     with pytest.raises(RunConfigError, match="learner.kind"):
         train.run_training(
@@ -205,6 +213,7 @@ def test_a_run_of_one_kind_resumed_as_another_is_refused(run_1w: Path, tmp_path:
 def test_evaluate_plays_an_episodic_checkpoint_like_the_final_evaluation(
     run_1w: Path, tmp_path: Path
 ) -> None:
+    _learner_only(run_1w)
     code = evaluate_main(
         ["--policy", str(run_1w / "seed_0" / "checkpoint.npz"), "--out", str(tmp_path / "e")]
     )
@@ -216,6 +225,7 @@ def test_evaluate_plays_an_episodic_checkpoint_like_the_final_evaluation(
 
 
 def test_extending_a_finished_run_continues_its_generations(run_1w: Path, tmp_path: Path) -> None:
+    _learner_only(run_1w)
     import shutil
 
     out = tmp_path / "ext"
@@ -320,6 +330,7 @@ def test_compare_gives_the_final_and_the_best_standing_play_a_row(
     run_1w: Path, tmp_path: Path
 ) -> None:
     """The comparison table: the run's summary numbers, and robustness counted per policy file."""
+    _learner_only(run_1w)
     from hoapcom.app import compare
 
     run = tmp_path / "run"
