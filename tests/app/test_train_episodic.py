@@ -168,7 +168,17 @@ def test_interrupted_in_a_generation_then_resumed_gives_the_same_bits(
 def test_killed_cli_run_resumes_to_the_same_bits(run_1w: Path, tmp_path: Path) -> None:
     out = tmp_path / "kill"
     kind = _kind(run_1w)
-    args = ["--out", str(out), "--no-progress", "--workers", "2", "--no-figures"]
+    # the preset whose fields are the defaults, which _config() builds on
+    args = [
+        "--preset",
+        "paper",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--workers",
+        "2",
+        "--no-figures",
+    ]
     for s in [*EPISODIC, f"learner.kind={kind!r}"]:
         args += ["--set", s]
     learner = _config_of(run_1w).learner
