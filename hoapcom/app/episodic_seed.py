@@ -90,7 +90,8 @@ def judged(config: RunConfig, play: Play) -> Play:
     return stay as played)."""
     limit = config.task.max_foot_tilt_deg
     tilt = play.outcome.get("foot_tilt_max_deg")
-    if training_config(config) is config or not limit or tilt is None or tilt <= limit:
+    played_by_the_rule = not config.learner.tilt_constraint_deg or not limit
+    if played_by_the_rule or tilt is None or tilt <= limit:
         return play
     return dataclasses.replace(play, outcome={**play.outcome, "fell": True})
 
@@ -253,7 +254,11 @@ def train_episodic_seed(
         report(("start", seed, learner.episodes))
         restart_at = config.learner.restart_generation
         while learner.generation < config.generations:
-            if restart_at and learner.generation == restart_at not in learner.restarts:
+            if (
+                restart_at
+                and learner.generation == restart_at
+                and restart_at not in learner.restarts
+            ):
                 # the local phase: around the best standing play so far (else the mean)
                 around = learner.theta if best is None else best.theta
                 learner.restart(np.array(around), config.learner.restart_sigma_factor)
@@ -313,13 +318,12 @@ def train_episodic_seed(
         if not evaluate:
             return
         # the reported plays follow the run's own rules (the candidates' may differ)
-        rules = executor if training_config(config) is config else None
+        same_rules = training_config(config) is config
+        rules = executor if same_rules else InProcessExecutor(config, env_factory)
         try:
-            if rules is None:
-                rules = InProcessExecutor(config, env_factory)
             _evaluate(out, config, seed, learner, rows, evals, wall, best, rules, env_factory)
         finally:
-            if rules is not executor and rules is not None:
+            if rules is not executor:
                 rules.close()
 
 
