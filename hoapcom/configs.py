@@ -172,7 +172,7 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _config_class(tp: Any) -> type | None:
+def _config_class(tp: Any) -> type[Config] | None:
     for t in _options(tp):
         if isinstance(t, type) and issubclass(t, Config):
             return t

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from hoapcom.app.config import USER_ERRORS, RunConfig
+from hoapcom.app.config import LATER_FIELDS, USER_ERRORS, RunConfig
 from hoapcom.app.run_folder import EVAL_COLUMNS, METRICS_COLUMNS, checkpoint_path, seed_dir
 from hoapcom.learn import (
     ActorCritic,
@@ -148,6 +148,10 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
             f"delete {ck.path.parent} to retrain seed {seed}"
         )
     diffs = config.result_differences(ck.config)
+    later = [d for d in diffs if d in LATER_FIELDS]
+    if later:
+        _check_later_fields(ck, config, later)
+        diffs = [d for d in diffs if d not in LATER_FIELDS]
     if diffs:
         raise CheckpointError(
             f"{ck.path} was trained with a different configuration ({', '.join(diffs)}): "
@@ -157,6 +161,26 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
         raise CheckpointError(
             f"seed {seed} has already trained {ck.episode} episodes, more than run.episodes = "
             f"{config.episodes}: resume with --episodes {ck.episode} or more"
+        )
+
+
+def _check_later_fields(ck: SeedCheckpoint, config: RunConfig, later: list[str]) -> None:
+    """The restart settings may change while the seed has made no restart and has not trained
+    past the new one (its generations so far are then those of a run with the new settings)."""
+    learner = ck.learner()
+    done = getattr(learner, "restarts", [])
+    at = config.learner.restart_generation
+    if done:
+        raise CheckpointError(
+            f"{ck.path} was trained with a different configuration ({', '.join(later)}) and has "
+            f"already restarted at generation {done[0]}: resume with the run's own restart "
+            "settings, or train into a new --out folder"
+        )
+    if at and learner.generation > at:
+        raise CheckpointError(
+            f"{ck.path}: learner.restart_episodes = {config.learner.restart_episodes} lies "
+            f"before the {ck.episode} episodes seed {ck.seed} has trained: a restart can only "
+            f"be added at {ck.episode} episodes or later"
         )
 
 

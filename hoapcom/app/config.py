@@ -42,6 +42,7 @@ from hoapcom.sim.errors import SimConfigError
 __all__ = [
     "MAX_SEEDS",
     "PAPER_SNAPSHOT_TIMES",
+    "LATER_FIELDS",
     "RESULT_SECTIONS",
     "USER_ERRORS",
     "RunConfig",
@@ -56,6 +57,10 @@ SECTIONS = ("run", "learner", "world", "task", "balance")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
 RESULT_SECTIONS = ("learner", "world", "task", "balance")
 RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
+# Result fields that act only from a later generation on (CMA-ES's restart): a resume may change
+# them for a seed that has not reached the old or the new restart (checkpoints.check_checkpoint),
+# e.g. a finished global search continued by its local phase.
+LATER_FIELDS = ("learner.restart_episodes", "learner.restart_sigma_factor")
 # the fields that name a source run: left out of a from-zero run's config.json
 _INIT_FIELDS = ("init_from", "init_policy")
 # which file of the init_from run's seed_N/ a second phase starts from

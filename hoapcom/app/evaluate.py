@@ -244,7 +244,7 @@ def evaluate(
             plot_policy_map(
                 learner.config,
                 np.asarray(learner.theta),
-                config.state_x_range_m,
+                (config.state_x_range_m[0], config.state_x_range_m[1]),
                 out / "policy_map.png",
                 trajectory=trajectory,
                 t_range=(config.task.policy_start, config.task.episode_length),

@@ -265,10 +265,9 @@ def run_episodic(
     executor = backend_executor(training_config(config), workers, env_factory, backend)
     try:
         for j in seeds:
-            f = run_guarded(
-                j.seed,
-                Path(j.out),
-                lambda j=j: train_episodic_seed(
+
+            def work(j: Job = j) -> None:
+                train_episodic_seed(
                     Path(j.out),
                     config,
                     int(j.seed),  # type: ignore[arg-type]
@@ -277,8 +276,9 @@ def run_episodic(
                     evaluate=j.evaluate,
                     env_factory=env_factory,
                     on_generation=on_generation,
-                ),
-            )
+                )
+
+            f = run_guarded(j.seed, Path(j.out), work)
             if f is not None:
                 failures.append(f)
     finally:

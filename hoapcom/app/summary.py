@@ -239,7 +239,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     best = s.get("best_evaluated_policy")
     if best:
         missing = best.get("seeds_without_best_policy") or []
-        eps = [v["episode"] for v in best["per_seed"].values() if v is not None]
+        best_eps = [v["episode"] for v in best["per_seed"].values() if v is not None]
         label = (
             "best standing play      "
             if s.get("learner", "actor_critic") != "actor_critic"
@@ -248,7 +248,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         print(
             f"  {label} {f(best.get('momentum_mean'), '.4f')} +- "
             f"{f(best.get('momentum_std'), '.4f')} kg m/s, ratio {f(best.get('ratio'), '.2f')} "
-            f"(seed_N/best.npz, episodes {eps}"
+            f"(seed_N/best.npz, episodes {best_eps}"
             f"{f'; none for seeds {missing}' if missing else ''})"
         )
     avg = s.get("tail_averaged_policy")

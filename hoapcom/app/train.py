@@ -72,7 +72,7 @@ from hoapcom.app.checkpoints import (
     read_init_source,
     read_seed_checkpoint,
 )
-from hoapcom.app.config import RunConfig, RunConfigError
+from hoapcom.app.config import LATER_FIELDS, RunConfig, RunConfigError
 from hoapcom.app.jobs import (
     Job,
     SeedFailure,
@@ -191,7 +191,8 @@ def _prepare_folder(
                 field="run.seeds",
                 value=list(new.seeds),
             )
-        diffs = new.result_differences(stored)
+        # the restart fields are checked per seed, against its checkpoint
+        diffs = [d for d in new.result_differences(stored) if d not in LATER_FIELDS]
         if diffs:
             raise RunConfigError(
                 f"cannot resume {out} with a different learning configuration "

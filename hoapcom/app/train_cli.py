@@ -76,7 +76,8 @@ def _parser() -> argparse.ArgumentParser:
         default=False,
         metavar="DIR",
         help="continue the run in DIR (or --out) from its checkpoints; --episodes/--seeds may "
-        "extend it",
+        "extend it, and --set learner.restart_episodes=N add CMA-ES's local restart to seeds "
+        "that have trained at most N episodes",
     )
     p.add_argument(
         "--init-from",

@@ -413,3 +413,58 @@ def test_a_restart_leaves_the_generations_before_it_alone_and_starts_at_the_best
     # the mean of generation 1 is the restart point, and it plays like that best play
     assert float(evals[1]["momentum"]) == float(best["momentum"])
     assert start.shape == (learner.n,)
+
+    # a finished run without the restart, resumed with the restart and the longer budget, is
+    # the run with the restart from zero bit for bit (a global search continued by its local
+    # phase: python -m hoapcom.train --resume RUN --set learner.restart_episodes=N --episodes M)
+    migrated = tmp_path / "migrated"
+    train.run_training(
+        _config("cmaes", f"run.episodes={POP}"), migrated, progress=False, figures=False
+    )
+
+    def with_restart(stored: RunConfig, at: int = POP) -> RunConfig:
+        assert stored.learner.restart_episodes == 0 and stored.episodes == POP
+        extra = [f"learner.restart_episodes={at}", f"run.episodes={POP * GENS}"]
+        return load_run_config(None, extra, base=stored)
+
+    train.run_training(
+        cfg, migrated, resume=True, resume_overrides=with_restart, progress=False, figures=False
+    )
+    _assert_same_run(restarted, migrated)
+    assert read_seed_checkpoint(migrated / "seed_0" / "checkpoint.npz").learner().restarts == [1]
+    for name, key in (("final_eval.json", "outcome"), ("best_eval.json", "evaluation")):
+        a = json.loads((restarted / "seed_0" / name).read_text())
+        b = json.loads((migrated / "seed_0" / name).read_text())
+        a, b = a[key].get("outcome", a[key]), b[key].get("outcome", b[key])
+        a.pop("wall_seconds", None), b.pop("wall_seconds", None)
+        assert a == b, name
+    # refused: another restart for a seed that has restarted, a restart before its episodes
+    with pytest.raises(CheckpointError, match="already restarted at generation 1"):
+        train.run_training(
+            cfg,
+            migrated,
+            resume=True,
+            resume_overrides=lambda c: c.replace(learner=c.learner.replace(restart_episodes=0)),
+            progress=False,
+            figures=False,
+        )
+    with pytest.raises(RunConfigError, match=r"configuration \(learner.sigma\)"):
+        train.run_training(
+            cfg,
+            migrated,
+            resume=True,
+            resume_overrides=lambda c: c.replace(learner=c.learner.replace(sigma=0.5)),
+            progress=False,
+            figures=False,
+        )
+    late = tmp_path / "late"
+    shutil.copytree(plain, late)  # 2 generations, no restart
+    with pytest.raises(CheckpointError, match="lies before the 8 episodes"):
+        train.run_training(
+            cfg,
+            late,
+            resume=True,
+            resume_overrides=lambda c: c.replace(learner=c.learner.replace(restart_episodes=POP)),
+            progress=False,
+            figures=False,
+        )
