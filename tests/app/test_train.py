@@ -562,11 +562,24 @@ def test_ten_full_length_episodes_are_bit_identical_across_two_runs(tmp_path: Pa
 def test_paper_defaults_reproduce_the_committed_reproduction(tmp_path: Path) -> None:
     """Regression: seed 0 under the defaults replays the first episodes of docs/results/paper.
 
-    Any change to the sim, the stack or the learner that alters the paper's path (even in the
-    last bit) shows here; a deliberate one must re-run the reproduction.
+    Any change to the sim, the stack or the learner that alters the paper's path shows here; a
+    deliberate one must re-run the reproduction. On the kind of CPU the run was made on the
+    rows are the same bit for bit; another CPU takes other SIMD paths in its libraries (numpy's
+    AVX-512 exp and log, for one, differ from the scalar ones in the last bit on a few per cent
+    of inputs), so there the floats must agree to 1e-9 relative (an AVX-512 machine: 2e-11)
+    and the integers exactly.
     """
     n = 3
     cfg = load_run_config(None, [f"run.episodes={n}", "run.seeds=[0]", "run.snapshot_times=[]"])
     train.run_training(cfg, tmp_path / "a", progress=False, evaluate=False)
     committed = _rows(REPO / "docs" / "results" / "paper" / "seed_0" / "metrics.csv")[:n]
-    assert _rows(tmp_path / "a" / "metrics.csv") == committed
+    rows = _rows(tmp_path / "a" / "metrics.csv")
+    if rows == committed:
+        return
+    assert [r.keys() for r in rows] == [r.keys() for r in committed]
+    for got, want in zip(rows, committed, strict=True):
+        for k, v in want.items():
+            if v.lstrip("-").isdigit():
+                assert got[k] == v, k
+            else:
+                assert float(got[k]) == pytest.approx(float(v), rel=1e-9, abs=1e-15), k
