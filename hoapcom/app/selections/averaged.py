@@ -11,7 +11,7 @@ its ``E`` episodes also gets
   the episode count and the generator stay the final learner's: only theta acts in a
   deterministic play);
 - ``seed_N/averaged_eval.json``: that policy's deterministic outcome (the stand after the
-  episode included when ``task.recovery_time > 0``) and trajectory, the averaged episodes and
+  episode included when ``sim.recovery_time > 0``) and trajectory, the averaged episodes and
   the rule.
 
 The policy mean is linear in theta (``mu = theta^T phi``), so the averaged policy's action at
