@@ -1,5 +1,7 @@
-"""The committed results replay bit for bit: the hold baseline and a learned policy, played by
-today's code, give the momentum and the trajectory their run folders recorded."""
+"""The committed results replay: the hold baseline and a learned policy, played by today's
+code, give the momentum and the trajectory their run folders recorded, bit for bit on the kind
+of CPU they were made on and within 1e-9 relative on another (whose SIMD paths in numpy and the
+compiled libraries round differently in the last bit; an AVX-512 machine: 3e-14 in momentum)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,28 @@ from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.rollouts import play
 
 from ..conftest import REPO
+
+
+def _same_play(got: float, want: float, trajectory: dict, recorded: dict) -> None:
+    """Bit for bit, or (another CPU) every number within 1e-9 relative."""
+    if got == want and trajectory == recorded:
+        return
+    assert got == pytest.approx(want, rel=1e-9)
+    assert trajectory.keys() == recorded.keys()
+    for k, v in recorded.items():
+        _close(trajectory[k], v, k)
+
+
+def _close(got: object, want: object, where: str) -> None:
+    if isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for g, w in zip(got, want, strict=True):
+            _close(g, w, where)
+    elif isinstance(want, float):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), where
+    else:
+        assert got == want, where
+
 
 PAPER_RUN = REPO / "docs" / "results" / "paper"
 
@@ -36,8 +60,8 @@ def test_the_hold_baseline_replays_bit_for_bit(env_of) -> None:
     ck = read_seed_checkpoint(PAPER_RUN / "seed_0" / "checkpoint.npz")
     recorded = json.loads((PAPER_RUN / "baseline.json").read_text())
     outcome, trajectory = play(env_of(ck.config), HoldPolicy())
-    assert outcome["momentum"] == recorded["outcome"]["momentum"] == 0.03477988755109095
-    assert trajectory == recorded["trajectory"]
+    assert recorded["outcome"]["momentum"] == 0.03477988755109095
+    _same_play(outcome["momentum"], 0.03477988755109095, trajectory, recorded["trajectory"])
 
 
 def test_a_committed_learned_policy_replays_bit_for_bit(env_of) -> None:
@@ -46,5 +70,6 @@ def test_a_committed_learned_policy_replays_bit_for_bit(env_of) -> None:
     outcome, trajectory = play(
         env_of(ck.config), LearnedPolicy(ck.policy(), make_scaler(ck.config))
     )
-    assert outcome["momentum"] == recorded["outcome"]["momentum"]
-    assert trajectory == recorded["trajectory"]
+    _same_play(
+        outcome["momentum"], recorded["outcome"]["momentum"], trajectory, recorded["trajectory"]
+    )
