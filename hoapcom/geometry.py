@@ -16,6 +16,7 @@ from hoapcom.errors import ConfigError
 
 __all__ = [
     "DEFAULT_MIN_FORCE",
+    "PolygonMargin",
     "SupportRegion",
     "box_polygon",
     "clamp_to_polygon",
@@ -187,6 +188,36 @@ def support_polygon_margin(point_xy: np.ndarray, polygon_xy: np.ndarray) -> floa
     if inside_dist >= 0.0:
         return inside_dist
     return -_segments_distance(p, poly, np.roll(poly, -1, axis=0))
+
+
+class PolygonMargin:
+    """:func:`support_polygon_margin` for one fixed polygon, its edges precomputed once.
+
+    ``margin(point_xy)`` gives the same number, to the last bit, as
+    ``support_polygon_margin(point_xy, polygon_xy)`` (the same arrays, the same operations),
+    without validating the polygon and building its normals at every call: for a polygon that
+    stays fixed while many points are checked (an episode's support polygon).
+
+    Args:
+        polygon_xy: (K, 2) m, world frame, convex, ccw vertices (K >= 3).
+    """
+
+    def __init__(self, polygon_xy: np.ndarray) -> None:
+        self.polygon = _check_polygon(polygon_xy).copy()
+        self.polygon.flags.writeable = False
+        self._normals, self._offsets = _edge_normals(self.polygon)
+        self._next = np.roll(self.polygon, -1, axis=0)
+
+    def __call__(self, point_xy: np.ndarray) -> float:
+        """Signed distance [m] of ``point_xy`` (2,) m to the boundary: > 0 inside."""
+        p = np.asarray(point_xy, dtype=float)
+        inside_dist = float(np.min(self._offsets - self._normals @ p))
+        if inside_dist >= 0.0:
+            return inside_dist
+        return -_segments_distance(p, self.polygon, self._next)
+
+    def __repr__(self) -> str:
+        return f"PolygonMargin({self.polygon.shape[0]} vertices)"
 
 
 class SupportRegion:

@@ -6,6 +6,14 @@ business; :class:`AffineStateScaler` is the small helper the composition root us
 
 Feature layout: ``phi`` has shape ``(n_x * n_t,)``, index ``i = i_x * n_t + i_t`` (C order over the
 grid ``(n_x, n_t)``), so ``theta.reshape(basis.shape)`` is the policy map with s_x along rows.
+
+Compact support in time (``t_support = c > 0``, unnormalised features only): each time Gaussian
+is cut at ``c`` widths from its centre and shifted down by its value there,
+``h(z) = max(exp(-z^2 / 2) - exp(-c^2 / 2), 0)`` with ``z = (t - t_j) / w_t``, so it is
+continuous and exactly 0 beyond ``c`` widths. Every feature is then exactly 0 before
+:attr:`GaussianBasis.support_start` (and after :attr:`GaussianBasis.support_end`): a policy
+on such a basis acts with exactly 0 m/s there, which lets the simulator play the part of the
+episode before it once for every policy (``hoapcom.sim.episode.PunchEnv.reset_shared``).
 """
 
 from __future__ import annotations
@@ -32,8 +40,10 @@ class GaussianBasis:
         t_range: tuple[float, float] = (0.5, 4.0),
         width_scale: float = 1.0,
         normalized: bool = True,
+        t_support: float = 0.0,
     ) -> None:
-        """Build the grid. ``x_range`` in box units, ``t_range`` in s, ``width_scale`` > 0."""
+        """Build the grid. ``x_range`` in box units, ``t_range`` in s, ``width_scale`` > 0,
+        ``t_support`` [widths] 0 (Gaussians everywhere) or >= 1 (unnormalised only)."""
         # Reuse the config's validation so the messages are identical.
         cfg = LearnerConfig(
             n_basis_x=n_x,
@@ -44,6 +54,7 @@ class GaussianBasis:
             t_high=t_range[1],
             width_scale=width_scale,
             normalized=normalized,
+            t_support=t_support,
         )
         self.shape: tuple[int, int] = (cfg.n_basis_x, cfg.n_basis_t)
         self.normalized: bool = cfg.normalized
@@ -54,6 +65,10 @@ class GaussianBasis:
         self._wt = cfg.width_scale * (cfg.t_high - cfg.t_low) / (cfg.n_basis_t - 1)
         self._cx.flags.writeable = False
         self._ct.flags.writeable = False
+        self.t_support: float = cfg.t_support
+        # h(z) = exp(-z^2/2) - cut where z^2 < support^2, else exactly 0
+        self._z2_max = cfg.t_support**2 if cfg.t_support else np.inf
+        self._cut = float(np.exp(-0.5 * self._z2_max)) if cfg.t_support else 0.0
         # Per-axis scratch buffers: the only state reused between calls (phi itself is not).
         self._gx = np.empty(cfg.n_basis_x)
         self._gt = np.empty(cfg.n_basis_t)
@@ -68,7 +83,22 @@ class GaussianBasis:
             t_range=(config.t_low, config.t_high),
             width_scale=config.width_scale,
             normalized=config.normalized,
+            t_support=config.t_support,
         )
+
+    @property
+    def support_start(self) -> float:
+        """Time [s] before which every feature is exactly 0 (-inf without ``t_support``)."""
+        if not self.t_support:
+            return -np.inf
+        return float(self._ct[0] - self.t_support * self._wt)
+
+    @property
+    def support_end(self) -> float:
+        """Time [s] after which every feature is exactly 0 (+inf without ``t_support``)."""
+        if not self.t_support:
+            return np.inf
+        return float(self._ct[-1] + self.t_support * self._wt)
 
     @property
     def n_features(self) -> int:
@@ -106,7 +136,10 @@ class GaussianBasis:
                 f"got {out.dtype} {out.shape}"
             )
         self._axis(x[0], self._cx, self._wx, self._gx)
-        self._axis(x[1], self._ct, self._wt, self._gt)
+        if self.t_support:
+            self._compact_axis(x[1], self._ct, self._wt, self._gt)
+        else:
+            self._axis(x[1], self._ct, self._wt, self._gt)
         np.outer(self._gx, self._gt, out=out.reshape(self.shape))
         return out
 
@@ -123,6 +156,18 @@ class GaussianBasis:
         else:
             np.exp(buf, out=buf)
 
+    def _compact_axis(self, v: float, c: np.ndarray, w: float, buf: np.ndarray) -> None:
+        """The cut and shifted Gaussians of the time axis at v into buf (unnormalised)."""
+        np.subtract(v, c, out=buf)
+        buf /= w
+        np.square(buf, out=buf)
+        outside = buf >= self._z2_max
+        buf *= -0.5
+        np.exp(buf, out=buf)
+        buf -= self._cut
+        buf[outside] = 0.0
+        np.maximum(buf, 0.0, out=buf)
+
     def batch(self, X: np.ndarray) -> np.ndarray:
         """Features at many states: X (N, 2) [box units, s] -> Phi (N, n_features)."""
         X = np.asarray(X, dtype=float)
@@ -131,8 +176,12 @@ class GaussianBasis:
         if not np.isfinite(X).all():
             raise StateError("states must be finite")
         ex = -0.5 * ((X[:, :1] - self._cx[None, :]) / self._wx) ** 2
-        et = -0.5 * ((X[:, 1:] - self._ct[None, :]) / self._wt) ** 2
-        if self.normalized:
+        zt2 = ((X[:, 1:] - self._ct[None, :]) / self._wt) ** 2
+        et = -0.5 * zt2
+        if self.t_support:
+            gt = np.where(zt2 >= self._z2_max, 0.0, np.maximum(np.exp(et) - self._cut, 0.0))
+            gx = np.exp(ex)
+        elif self.normalized:
             gx = np.exp(ex - ex.max(axis=1, keepdims=True))
             gx /= gx.sum(axis=1, keepdims=True)
             gt = np.exp(et - et.max(axis=1, keepdims=True))
@@ -145,7 +194,9 @@ class GaussianBasis:
         return (
             f"GaussianBasis(shape={self.shape}, x=[{self._cx[0]}, {self._cx[-1]}], "
             f"t=[{self._ct[0]}, {self._ct[-1]}], widths=({self._wx:.4g}, {self._wt:.4g}), "
-            f"normalized={self.normalized})"
+            f"normalized={self.normalized}"
+            + (f", t_support={self.t_support}" if self.t_support else "")
+            + ")"
         )
 
 

@@ -33,6 +33,7 @@ BASIS_FIELDS = (
     "t_high",
     "width_scale",
     "normalized",
+    "t_support",
 )
 
 
@@ -62,6 +63,14 @@ class LearnerConfig(Config):
         True,
         doc="features normalised to sum to 1 (choose: yes for the paper; no: each Gaussian on "
         "its own, the action 0 far from the box)",
+    )
+    t_support: float = setting(
+        0.0,
+        ge=0.0,
+        unit="widths",
+        doc="unnormalised features only: each time Gaussian cut to exactly 0 beyond this many "
+        "widths from its centre (shifted to stay continuous), so the action is exactly 0 before "
+        "the first one's support and the episodes share that part; 0 = Gaussians everywhere",
     )
     # --- policy (paper eq. 25) ---
     sigma: float = setting(
@@ -175,6 +184,15 @@ class LearnerConfig(Config):
                 "restart_episodes",
                 self.restart_episodes,
                 f"0 for learner.kind = {self.kind!r} (the restart is a cmaes option)",
+            )
+        if self.t_support and self.t_support < 1.0:
+            self._fail("t_support", self.t_support, "0 (off) or a number of widths >= 1")
+        if self.t_support and self.normalized:
+            self._fail(
+                "t_support",
+                self.t_support,
+                "0 with normalized = true (normalised features never vanish; set normalized = "
+                "false for a compact time support)",
             )
         if self.kind == "pgpe" and self.population % 2:
             self._fail("population", self.population, "an even integer for pgpe (symmetric pairs)")

@@ -122,6 +122,9 @@ class DeterministicPolicy:
     What an episodic learner's candidates and mean are played as, and what every learner is
     evaluated as: the same arithmetic as :meth:`hoapcom.learn.ActorCritic.mean_action`. ``episode``
     records how many training episodes produced ``theta`` (for reports).
+
+    On a basis with a compact time support (``learner.t_support``) the action is exactly
+    ``0.0`` m/s before :attr:`zero_until`, whatever theta is (every feature is 0 there).
     """
 
     def __init__(self, config: LearnerConfig, theta: np.ndarray, episode: int = 0) -> None:
@@ -139,6 +142,12 @@ class DeterministicPolicy:
             raise StateError("theta must be finite")
         self.episode = int(episode)
         self._phi = np.empty(self.basis.n_features)
+        self._zero_until = self.basis.support_start
+
+    @property
+    def zero_until(self) -> float:
+        """Time [s] before which the action is exactly 0.0 m/s (-inf: no such time)."""
+        return self._zero_until
 
     @property
     def theta(self) -> np.ndarray:
@@ -147,6 +156,8 @@ class DeterministicPolicy:
 
     def mean_action(self, state: np.ndarray) -> float:
         """clip(theta^T phi(state)) [m/s]; state (2,) = (s_x [box units], t [s])."""
+        if state[1] < self._zero_until:
+            return 0.0  # every feature is 0: exactly 0.0 (not -0.0, whatever theta's signs)
         return self.policy.clip(self.policy.mean(self.basis(state, out=self._phi)))
 
     def __repr__(self) -> str:

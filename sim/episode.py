@@ -2,10 +2,19 @@
 
 :class:`PunchEnv` is the environment the learner trains in. Its interface is the small one that
 ``hoapcom.learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state,
-reward, done,
-info)``), with the state in metres and seconds: ``(CoM x relative to the support-polygon centre
-[m], t [s])``. One step is one learning period (50 ms). :func:`run_episode` plays a whole episode
-with a :class:`~hoapcom.sim.policies.Policy` and returns the transitions and an :class:`Outcome`.
+reward, done, info)``), with the state in metres and seconds: ``(CoM x relative to the
+support-polygon centre [m], t [s])``. One step is one learning period (50 ms).
+:func:`run_episode` plays a whole episode with a :class:`~hoapcom.sim.policies.Policy` and
+returns the transitions and an :class:`Outcome`.
+
+**The shared start.** A policy that declares ``zero_until`` [s] acts with exactly 0.0 m/s at
+every learning step that starts before that time, whatever the state (a learned policy on a
+basis with a compact time support, ``learner.t_support``). All such episodes are the same until
+then, so :meth:`PunchEnv.reset_shared` simulates that part once per env, snapshots the world,
+the controller and the episode's own records there, and restores the snapshot for every later
+episode; :func:`run_episode` uses it whenever it can. Where it cannot be exact (a
+``disturbance`` hook, a warm-started QP solver, a start that ends the episode), the episode is
+played from the start, with the same numbers, and a :class:`SharedStartWarning` says so once.
 """
 
 from __future__ import annotations
@@ -13,6 +22,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -25,9 +35,16 @@ from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
 from hoapcom.errors import SolverError
-from hoapcom.geometry import measured_zmp, support_polygon_margin
+from hoapcom.geometry import PolygonMargin, measured_zmp
 
-__all__ = ["Outcome", "PunchEnv", "Transition", "run_episode"]
+__all__ = ["Outcome", "PunchEnv", "SharedStartWarning", "Transition", "run_episode"]
+
+#: shared starts kept per env (one per distinct ``zero_until``; a run has one)
+SHARED_STARTS_KEPT = 4
+
+
+class SharedStartWarning(UserWarning):
+    """An episode that could share its start was played from the start (same numbers)."""
 
 
 @dataclass
@@ -102,6 +119,8 @@ class PunchEnv:
         # called before every control tick with (t, world): pushes, perturbations, tests
         self.disturbance = disturbance
         self._start_snapshot: tuple | None = None
+        # zero_until -> (snapshot, transitions, state, solver fallbacks) of the shared start
+        self._shared: dict[float, tuple[tuple, list[Transition], np.ndarray, int]] = {}
         self.outcome = Outcome()
         self.t = 0.0
         self.done = True
@@ -119,6 +138,7 @@ class PunchEnv:
         ctl.reset(self.robot.standing, kin.position(lf), kin.rotation(lf))
         self.com0 = kin.com.copy()
         self.polygon = kin.support_polygon()
+        self._margin = PolygonMargin(self.polygon)  # support_polygon_margin, edges built once
         self.poly_centre_x = float(0.5 * (self.polygon[:, 0].min() + self.polygon[:, 0].max()))
         self._zmp_last: np.ndarray | None = None
         self.feet0 = [kin.position(f)[:2].copy() for f in self.robot.feet]
@@ -152,6 +172,70 @@ class PunchEnv:
         self.done_reason = None
         self.episodes += 1
         return self.state()
+
+    def shared_start_blocker(self) -> str | None:
+        """Why :meth:`reset_shared` cannot restore a start exactly here, or None if it can."""
+        if self.disturbance is not None:
+            return "a disturbance hook may act differently in each episode"
+        if self.controller.solver.warm_started:
+            return "the QP solver warm-starts from its previous tick (qp_backend osqp)"
+        return None
+
+    def reset_shared(self, zero_until: float) -> tuple[np.ndarray, list[Transition]] | None:
+        """Start an episode at the first learning step at or after ``zero_until`` [s], every
+        step before it played with exactly 0.0 m/s; returns (state, the transitions before it).
+
+        That start is simulated once per env and ``zero_until`` and restored from a snapshot
+        (world, controller, the episode's records) afterwards; the first episode is restored
+        from it too, so every episode with this start has the same bits. Returns None, and
+        warns once (:class:`SharedStartWarning`), when the start cannot be restored exactly
+        (:meth:`shared_start_blocker`) or the robot falls in it: then call :meth:`reset` and
+        play from the start.
+        """
+        why = self.shared_start_blocker()
+        if why is not None:
+            warnings.warn(
+                f"PunchEnv: episodes are played from the start, not from a shared start: {why}",
+                SharedStartWarning,
+                stacklevel=2,
+            )
+            return None
+        key = float(zero_until)
+        cached = self._shared.get(key)
+        if cached is None:
+            cached = self._make_shared(key)
+            if cached is None:
+                warnings.warn(
+                    f"PunchEnv: the episode ended before t = {key:.3f} s with zero actions; "
+                    "episodes are played from the start",
+                    SharedStartWarning,
+                    stacklevel=2,
+                )
+                return None
+        snap, transitions, state, fallbacks = cached
+        self.reset()
+        self._restore(snap)
+        self._fallback0 = self.controller.solver.fallback_count - fallbacks
+        self._wall0 = time.perf_counter()
+        return state.copy(), list(transitions)
+
+    def _make_shared(self, key: float) -> tuple[tuple, list[Transition], np.ndarray, int] | None:
+        """Play the zero-action steps before ``key`` and snapshot there (None: it ended)."""
+        state = self.reset()
+        transitions: list[Transition] = []
+        while state[1] < key:
+            t, com_x = float(state[1]), float(state[0])
+            state, reward, done, _ = self.step(0.0)
+            transitions.append(Transition(t, com_x, 0.0, reward, done))
+            if done:
+                return None
+        if len(self._shared) >= SHARED_STARTS_KEPT:
+            old = self._shared.pop(next(iter(self._shared)))
+            pb.removeState(old[0][0][0], physicsClientId=self.world.client)
+        fallbacks = self.controller.solver.fallback_count - self._fallback0
+        entry = (self._save(), transitions, state.copy(), fallbacks)
+        self._shared[key] = entry
+        return entry
 
     def _save(self) -> tuple:
         return (
@@ -211,9 +295,7 @@ class PunchEnv:
             zmp = measured_zmp(pts, fz, min_force=1e-3)
             self._zmp_last = zmp
             if zmp is not None:
-                out.zmp_margin_min = min(
-                    out.zmp_margin_min, support_polygon_margin(zmp, self.polygon)
-                )
+                out.zmp_margin_min = min(out.zmp_margin_min, self._margin(zmp))
         if w.ball_released and not out.hit:
             # the ball rests until something touches it: the first tick it moves is the hit (a
             # stiff contact can begin and end between two ticks, so contacts alone miss it)
@@ -243,7 +325,7 @@ class PunchEnv:
             slip = float(np.linalg.norm(kin.position(f)[:2] - self.feet0[k]))
             out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
         out.foot_tilt_max_deg = max(out.foot_tilt_max_deg, tilt_now)
-        margin = support_polygon_margin(com[:2], self.polygon)
+        margin = self._margin(com[:2])
         if (
             margin < -cfg.fall_margin
             or com[2] < self.com0[2] - cfg.fall_height_drop
@@ -329,9 +411,20 @@ def run_episode(
     tools and the benchmarks play their episodes through it. ``observe(reward, next_state,
     done)``, if given, is called after every step (a learner that updates online, such as the
     actor-critic, learns there; ``next_state`` as ``PunchEnv.step`` returns it).
+
+    A policy with a ``zero_until`` [s] (its action exactly 0.0 m/s before that time) starts
+    from the env's shared start (:meth:`PunchEnv.reset_shared`) when there is no ``observe``:
+    the same transitions and outcome as played from the start, with less simulation.
     """
-    state = env.reset()
-    transitions: list[Transition] = []
+    until = float(getattr(policy, "zero_until", -math.inf))
+    shared = None
+    if observe is None and until > -math.inf and hasattr(env, "reset_shared"):
+        shared = env.reset_shared(until)
+    if shared is None:
+        state = env.reset()
+        transitions: list[Transition] = []
+    else:
+        state, transitions = shared
     done = False
     while not done:
         a = policy(float(state[0]), float(state[1]))

@@ -7,6 +7,7 @@ imports both sides.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from hoapcom.app.config import RunConfig
@@ -37,6 +38,13 @@ class LearnedPolicy:
 
     def __call__(self, com_x: float, t: float) -> float:
         return self.learner.mean_action(self.scaler.state(com_x, t))
+
+    @property
+    def zero_until(self) -> float:
+        """Time [s] before which the action is exactly 0.0 m/s whatever the state (a basis
+        with a compact time support), -inf if there is none: the episodes of such policies
+        share their start (:func:`hoapcom.sim.episode.run_episode`)."""
+        return float(getattr(self.learner, "zero_until", -math.inf))
 
     def __repr__(self) -> str:
         return f"LearnedPolicy(episode={self.learner.episode}, {self.scaler!r})"

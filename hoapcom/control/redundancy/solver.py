@@ -86,6 +86,12 @@ class RedundancySolver:
             f"fallbacks={self.fallback_count})"
         )
 
+    @property
+    def warm_started(self) -> bool:
+        """Whether a solve depends on the previous one (the persistent OSQP workspace's warm
+        start): then a restored controller state does not give the same next tick."""
+        return self._osqp is not None
+
     def reset_counters(self) -> None:
         """Zero ``fallback_count`` and ``solve_count``."""
         self.fallback_count = 0
