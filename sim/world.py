@@ -215,6 +215,11 @@ class World:
         self._ball_lift = (
             [0.0, 0.0, cfg.ball_mass * GRAVITY] if cfg.ball_gravity_compensation else None
         )
+        # Until the release nothing touches the ball and the lift cancels its weight exactly
+        # (the same product m g on both sides), so it rests where it is: its position, read
+        # once, is where the lift acts (bit-identical to reading it every physics step).
+        self._ball_rest: tuple[float, ...] | None = None
+        self._rest_ball()
         # settle: hold the standing posture, the ball held in place, then snapshot
         self.set_targets(q0)
         self.t = 0.0
@@ -303,7 +308,9 @@ class World:
 
     def _hold_ball(self) -> None:
         if self._ball_lift is not None:
-            pos = pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
+            pos = self._ball_rest
+            if pos is None:  # released: the ball may move, read where it is
+                pos = pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
             pb.applyExternalForce(
                 self.ball, -1, self._ball_lift, pos, pb.WORLD_FRAME, physicsClientId=self.client
             )
@@ -333,6 +340,7 @@ class World:
         if fist_x < self.ball_home[0] - self.config.ball_radius and self.ball_clearance() > 0.0:
             pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, _STRIKER, physicsClientId=c)
             self.ball_released = True
+            self._ball_rest = None
         return self.ball_released
 
     def ball_clearance(self, within: float = 0.0) -> float:
@@ -358,7 +366,16 @@ class World:
         mask = _STRIKER if released else 0
         pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, mask, physicsClientId=self.client)
         self.ball_released = released
+        self._rest_ball()
         self.t = t
+
+    def _rest_ball(self) -> None:
+        """Cache the position of a ball that is held (not released), else clear the cache."""
+        self._ball_rest = (
+            None
+            if self.ball_released
+            else pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
+        )
 
     def reset(self) -> None:
         """Restore the settled standing state (robot, ball, contacts); t = 0."""
@@ -427,16 +444,21 @@ class World:
             )
             get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
             torque, step = pb.TORQUE_CONTROL, pb.stepSimulation
+            hold, pushes = self._hold_ball, self._pushes
             for k in range(self._inner):
                 s = k * dt  # targets move with the commanded velocity inside the tick
                 st = get_states(body, ids, physicsClientId=c)
+                # the clip as two comparisons: min(max(x, -e), e) for every finite x
                 tau = [
-                    min(max(kp * (qt + s * vt - js[0]) + kd * (vt - js[1]), -e), e)
-                    for (qt, vt, kd, e), js in zip(servo, st, strict=True)
+                    e
+                    if (x := kp * (qt + s * vt - js[0]) + kd * (vt - js[1])) > e
+                    else (-e if x < -e else x)
+                    for (qt, vt, kd, e), js in zip(servo, st, strict=False)
                 ]
                 set_motors(body, ids, torque, forces=tau, physicsClientId=c)
-                self._hold_ball()
-                self._apply_pushes()
+                hold()
+                if pushes:
+                    self._apply_pushes()
                 step(physicsClientId=c)
         self._pushes.clear()
         self.t += self.config.control_dt
