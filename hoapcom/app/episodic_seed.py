@@ -1,11 +1,15 @@
 """One seed of an episodic learner (PGPE, CMA-ES): generations of candidates, played in batches.
 
 Each generation the learner proposes ``learner.population`` weight vectors; they are played,
-together with the current mean (the deterministic policy), as one batch on the run's rollout
-executor (:mod:`hoapcom.rollouts`), in order, and the candidates' returns are told to the
-learner. Every generation ends with an atomic checkpoint, so a resume repeats at most the
-generation that was interrupted and continues bit for bit. The run folder gets the same files
-as an actor-critic seed:
+together with the current mean (the deterministic policy), as one batch, in order, and the
+candidates' returns are told to the learner. :func:`seed_generations` is that loop as a
+generator: it yields each generation's batch and is sent its plays, so the driver
+(:func:`hoapcom.app.jobs.run_episodic`) can keep the batches of all seeds in flight on one
+rollout executor (:mod:`hoapcom.app.rollouts`) while every seed still sees its own plays in
+order. Every generation ends with an atomic checkpoint, so a resume repeats at most the
+generation that was interrupted and continues bit for bit. :func:`evaluate_seed` then plays
+the final mean and the selections. The run folder gets the same files as an actor-critic
+seed:
 
 - ``seed_N/metrics.csv``: one row per candidate episode (the training episodes);
 - ``seed_N/evals.csv``: one row per generation, the mean policy played before the update,
@@ -26,8 +30,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
-import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -227,22 +230,30 @@ def _final_eval(
     write_json_atomic(seed_dir(out, seed) / "final_eval.json", finite_json(record))
 
 
-def train_episodic_seed(
+#: a seed's training as a generator: yields a generation's weight vectors (the mean first,
+#: then the candidates), is sent their plays in the same order
+SeedSteps = Generator[list[np.ndarray], list[Play], None]
+
+
+def seed_generations(
     out: Path,
     config: RunConfig,
     seed: int,
-    executor: RolloutExecutor,
     report: Callable[[tuple], None],
     *,
-    evaluate: bool = True,
-    env_factory: Callable[[RunConfig], Any] | None = None,
+    workers: int = 1,
     on_generation: Callable[[int, int], None] | None = None,
-) -> None:
-    """Train seed ``seed`` to ``config.generations`` generations, then evaluate its mean.
+) -> SeedSteps:
+    """Train seed ``seed`` to ``config.generations`` generations, one batch per generation.
 
-    ``report`` gets ``("start", seed, episodes)`` and, per generation, ``("generation", seed,
-    generation, episodes, population, mean outcome, candidate falls)``. ``on_generation(seed,
-    generation)`` is called after each checkpoint (tests).
+    Yields each generation's weight vectors, the current mean first and then the learner's
+    candidates, and expects their :class:`Play` s sent back in that order; an error sent in
+    (``throw``) ends the seed where its batch was asked for. ``report`` gets ``("start",
+    seed, episodes)`` and, per generation, ``("generation", seed, generation, episodes,
+    population, mean outcome, candidate falls)``; ``on_generation(seed, generation)`` is called
+    after each checkpoint (tests). The seed folder stays locked until the generator ends or is
+    closed. A seed's ``train_wall_seconds`` grows by its plays' summed time over ``workers``:
+    its share of the run's wall time, whatever the other seeds do meanwhile.
     """
     sdir = seed_dir(out, seed)
     sdir.mkdir(parents=True, exist_ok=True)
@@ -264,10 +275,10 @@ def train_episodic_seed(
                 learner.restart(np.array(around), config.learner.restart_sigma_factor)
             candidates = learner.ask()
             e0 = learner.episodes
-            t0 = time.perf_counter()
             plays_theta = [np.array(learner.theta), *candidates]
-            plays = executor.play(plays_theta)
-            dt = time.perf_counter() - t0
+            plays = yield plays_theta
+            if len(plays) != len(plays_theta):  # pragma: no cover - a driver bug
+                raise RuntimeError(f"seed {seed}: {len(plays)} plays for {len(plays_theta)}")
             returns = [p.episode_return for p in plays]
             if learner.constrained:
                 limit = config.learner.tilt_constraint_deg
@@ -287,7 +298,7 @@ def train_episodic_seed(
                 best = _better(best, candidates[i], _eval_row(seed, e0 + i, p), "candidate")
             rows += new_rows
             evals.append(new_eval)
-            wall += dt
+            wall += sum(p.wall_seconds for p in plays) / max(1, workers)
             payload = seed_payload(
                 config,
                 seed,
@@ -315,8 +326,48 @@ def train_episodic_seed(
             )
             if on_generation is not None:
                 on_generation(seed, learner.generation)
-        if not evaluate:
-            return
+
+
+def train_episodic_seed(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    executor: RolloutExecutor,
+    report: Callable[[tuple], None],
+    *,
+    evaluate: bool = True,
+    env_factory: Callable[[RunConfig], Any] | None = None,
+    on_generation: Callable[[int, int], None] | None = None,
+) -> None:
+    """Train seed ``seed`` alone on ``executor`` (:func:`seed_generations`, each batch
+    waited for), then evaluate it (:func:`evaluate_seed`)."""
+    steps = seed_generations(
+        out, config, seed, report, workers=executor.workers, on_generation=on_generation
+    )
+    try:
+        thetas = next(steps)
+        while True:
+            thetas = steps.send(executor.play(thetas))
+    except StopIteration:
+        pass
+    finally:
+        steps.close()
+    if evaluate:
+        evaluate_seed(out, config, seed, executor, env_factory)
+
+
+def evaluate_seed(
+    out: Path,
+    config: RunConfig,
+    seed: int,
+    executor: RolloutExecutor,
+    env_factory: Callable[[RunConfig], Any] | None = None,
+) -> None:
+    """The final evaluation and the selections of a trained seed (from its checkpoint), played
+    on ``executor`` when it plays by the run's own rules, else in this process."""
+    sdir = seed_dir(out, seed)
+    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
+        learner, rows, evals, wall, best = _load(out, config, seed)
         # the reported plays follow the run's own rules (the candidates' may differ)
         same_rules = training_config(config) is config
         rules = executor if same_rules else InProcessExecutor(config, env_factory)

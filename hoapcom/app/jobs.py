@@ -1,11 +1,13 @@
 """Scheduling a training run: jobs (a seed, the hold baseline), workers, failures.
 
 The actor-critic trains one seed per job, in this process or in spawned worker processes
-(:func:`run_in_workers`); an episodic learner trains its seeds one after the other, each
-generation's plays spread over a rollout executor (:func:`run_episodic`). A failed seed comes
-back as a :class:`SeedFailure` and the others go on; only Ctrl-C stops the run. With
-``backend="ray"`` the same jobs run on a Ray cluster (:mod:`hoapcom.app.ray_backend`): the
-seeds as Ray tasks, the plays on Ray actors.
+(:func:`run_in_workers`); an episodic learner trains all its seeds at once on one rollout
+executor: every seed's generation is in flight together, their plays share the workers, and
+each seed is told its own plays in order (:func:`run_episodic`), so the result is the same
+bits as with the seeds in turn and any number of workers. A failed seed comes back as a
+:class:`SeedFailure` and the others go on; only Ctrl-C stops the run. With ``backend="ray"``
+the same jobs run on a Ray cluster (:mod:`hoapcom.app.ray_backend`): the seeds as Ray tasks,
+the plays on Ray actors.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
-from hoapcom.app.episodic_seed import train_episodic_seed, training_config
+from hoapcom.app.episodic_seed import SeedSteps, evaluate_seed, seed_generations, training_config
 from hoapcom.app.rollouts import RolloutExecutor, make_executor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
 from hoapcom.learn import CheckpointError, DivergenceError
@@ -255,8 +257,16 @@ def run_episodic(
     env_factory: EnvFactory | None,
     on_generation: Callable[[int, int], None] | None,
     backend: str = "local",
+    seeds_at_once: int | None = None,
 ) -> list[SeedFailure]:
-    """An episodic learner's run: the baseline, then each seed's generations on one executor."""
+    """An episodic learner's run: the baseline, then every seed's generations on one executor,
+    then each seed's evaluation.
+
+    ``seeds_at_once`` seeds train together (None: all of them; 1: the seeds in turn): each
+    has its current generation's batch in flight, and the executor's workers take the plays
+    of all of them in the order they were submitted, so no worker waits for the end of one
+    seed's generation while another seed has plays to give.
+    """
     failures = run_in_process([j for j in jobs if j.kind == "baseline"], report)
     seeds = [j for j in jobs if j.kind == "seed"]
     if not seeds:
@@ -264,23 +274,82 @@ def run_episodic(
     # the candidates' rules (a tilt-constrained run plays them without the heel rule)
     executor = backend_executor(training_config(config), workers, env_factory, backend)
     try:
+        trained = _train_seeds(seeds, config, executor, report, on_generation, seeds_at_once)
+        failures += [f for f in trained.values() if f is not None]
         for j in seeds:
-
-            def work(j: Job = j) -> None:
-                train_episodic_seed(
+            if trained[j.key] is None and j.evaluate:
+                f = run_guarded(
+                    j.seed,
                     Path(j.out),
-                    config,
-                    int(j.seed),  # type: ignore[arg-type]
-                    executor,
-                    report,
-                    evaluate=j.evaluate,
-                    env_factory=env_factory,
-                    on_generation=on_generation,
+                    lambda j=j: evaluate_seed(  # type: ignore[misc]
+                        Path(j.out), config, int(j.seed), executor, env_factory
+                    ),
                 )
-
-            f = run_guarded(j.seed, Path(j.out), work)
-            if f is not None:
-                failures.append(f)
+                if f is not None:
+                    failures.append(f)
     finally:
         executor.close()
     return failures
+
+
+def _train_seeds(
+    seeds: list[Job],
+    config: RunConfig,
+    executor: RolloutExecutor,
+    report: Report,
+    on_generation: Callable[[int, int], None] | None,
+    at_once: int | None,
+) -> dict[str, SeedFailure | None]:
+    """Drive the seeds' :func:`seed_generations` together; each seed's failure or None."""
+    waiting = list(seeds)
+    result: dict[str, SeedFailure | None] = {}
+    running: dict[int, tuple[Job, SeedSteps]] = {}  # ticket -> (job, its generator)
+    limit = len(seeds) if at_once is None else max(1, at_once)
+
+    def advance(job: Job, steps: SeedSteps, sent: Any) -> None:
+        """Send the plays (or the error) in, submit the next batch or finish the seed."""
+        request: list[Any] | None = None
+
+        def work() -> None:
+            nonlocal request
+            try:
+                if sent is None:
+                    request = next(steps)
+                elif isinstance(sent, BaseException):
+                    request = steps.throw(sent)
+                else:
+                    request = steps.send(sent)
+            except StopIteration:
+                request = None
+
+        failure = run_guarded(job.seed, Path(job.out), work)
+        if failure is not None or request is None:
+            steps.close()
+            result[job.key] = failure
+        else:
+            running[executor.submit(request)] = (job, steps)
+
+    def start() -> None:
+        while waiting and len({j.key for j, _ in running.values()}) < limit:
+            job = waiting.pop(0)
+            steps = seed_generations(
+                Path(job.out),
+                config,
+                int(job.seed),  # type: ignore[arg-type]
+                report,
+                workers=executor.workers,
+                on_generation=on_generation,
+            )
+            advance(job, steps, None)
+
+    try:
+        start()
+        while running:
+            ticket, plays = executor.next_batch()
+            job, steps = running.pop(ticket)
+            advance(job, steps, plays)
+            start()
+    finally:
+        for _, steps in running.values():  # Ctrl-C: release every seed folder's lock
+            steps.close()
+    return result

@@ -34,7 +34,7 @@ import sys
 import tempfile
 import uuid
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +42,7 @@ import numpy as np
 
 from hoapcom.app.config import RunConfig
 from hoapcom.app.jobs import Job, Report, SeedFailure, run_job
-from hoapcom.app.rollouts import EnvFactory, Play, _Player
+from hoapcom.app.rollouts import BatchExecutor, BatchResult, EnvFactory, Play, _Player
 from hoapcom.app.run_folder import EXIT_USAGE, TrainError, seed_dir
 
 __all__ = ["RayBackendError", "RayExecutor", "cluster_cpus", "connect", "import_ray", "run_jobs"]
@@ -167,13 +167,14 @@ class _RolloutActor:
         return self._player.play(np.asarray(theta, dtype=float))
 
 
-class RayExecutor:
+class RayExecutor(BatchExecutor):
     """Plays weight vectors on ``workers`` Ray actors, each with its own PunchEnv.
 
-    Each actor plays one episode at a time and gets the next one as it finishes (the order of
-    the batch is kept in the result). ``workers`` is capped at the cluster's CPUs (an actor
-    holds one CPU; more would wait for ever). ``env_factory`` (RunConfig -> env) must be
-    picklable and importable on every node when given.
+    Each actor plays one episode at a time and gets the next one as it finishes, from the
+    batches in flight in the order they were submitted (each batch comes back in its own
+    order). ``workers`` is capped at the cluster's CPUs (an actor holds one CPU; more would
+    wait for ever). ``env_factory`` (RunConfig -> env) must be picklable and importable on
+    every node when given.
     """
 
     def __init__(
@@ -186,6 +187,7 @@ class RayExecutor:
         ray = connect()
         if workers < 1:
             raise ValueError(f"workers = {workers}: must be >= 1")
+        super().__init__()
         cpus = cluster_cpus()
         if workers > cpus:
             log(f"{workers} workers asked for, the cluster has {cpus} CPUs: using {cpus}")
@@ -199,6 +201,12 @@ class RayExecutor:
         self._made = 0
         self.replaced = 0  # actors replaced after a death (all batches)
         self._actors: list[Any] = [self._new_actor(i) for i in range(self.workers)]
+        self._idle: deque[int] = deque(range(self.workers))
+        self._todo: deque[tuple[int, int]] = deque()  # (ticket, index) not yet started
+        self._thetas: dict[int, list[np.ndarray]] = {}
+        self._results: dict[int, list[Play | None]] = {}
+        self._tries: dict[tuple[int, int], int] = {}
+        self._inflight: dict[Any, tuple[int, int, int]] = {}  # ref -> (slot, ticket, index)
 
     def _new_actor(self, slot: int) -> Any:
         self._made += 1
@@ -215,53 +223,73 @@ class RayExecutor:
             "a fresh worker"
         )
 
-    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]:
+    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
         if not self._actors:
-            raise RuntimeError("play() after close()")
-        ray = self._ray
+            raise RuntimeError("submit() after close()")
+        self._thetas[ticket] = thetas
+        self._results[ticket] = [None] * len(thetas)
+        self._todo.extend((ticket, i) for i in range(len(thetas)))
+
+    def _drop(self, ticket: int) -> None:
+        """Forget a batch: its queued plays, and its plays in flight (they run to their end)."""
+        self._todo = deque(x for x in self._todo if x[0] != ticket)
+        self._thetas.pop(ticket, None)
+        self._results.pop(ticket, None)
+
+    def _wait(self) -> tuple[int, BatchResult]:
         from ray.exceptions import RayActorError
 
-        arrays = [np.asarray(t, dtype=float) for t in thetas]
-        results: list[Play | None] = [None] * len(arrays)
-        todo = deque(range(len(arrays)))
-        tries = [0] * len(arrays)
-        idle = deque(range(self.workers))
-        inflight: dict[Any, tuple[int, int]] = {}
-        try:
-            while todo or inflight:
-                while todo and idle:
-                    slot, i = idle.popleft(), todo.popleft()
-                    inflight[self._actors[slot].play.remote(arrays[i])] = (slot, i)
-                done, _ = ray.wait(list(inflight), num_returns=1, timeout=WAIT_NOTE_S)
-                if not done:
-                    free = ray.available_resources().get("CPU", 0)
-                    self._log(
-                        f"no episode finished in {WAIT_NOTE_S:.0f} s ({free:g} CPUs free on the "
-                        "cluster): an actor waits for a CPU, or the cluster is slow"
-                    )
-                for ref in done:
-                    slot, i = inflight.pop(ref)
-                    try:
-                        results[i] = ray.get(ref)
-                    except RayActorError as exc:
-                        tries[i] += 1
-                        if tries[i] > MAX_RESUBMITS:
-                            raise RuntimeError(
-                                f"episode {i} of the batch: its Ray worker died {tries[i]} "
-                                f"times ({_first_line(exc)}); giving up"
-                            ) from exc
-                        self._replace(slot, exc)
-                        todo.appendleft(i)
-                    idle.append(slot)
-        except Exception:
-            if inflight:  # let the other actors finish, so the next batch starts clean
-                with contextlib.suppress(Exception):
-                    ray.wait(list(inflight), num_returns=len(inflight))
-            raise
-        return results  # type: ignore[return-value]
+        ray = self._ray
+        for ticket, res in self._results.items():  # an empty batch is finished at once
+            if all(p is not None for p in res):
+                self._drop(ticket)
+                return ticket, res  # type: ignore[return-value]
+        if not self._todo and not self._inflight:
+            raise RuntimeError("next_batch() with no batch in flight")
+        while True:
+            while self._todo and self._idle:
+                slot = self._idle.popleft()
+                ticket, i = self._todo.popleft()
+                ref = self._actors[slot].play.remote(self._thetas[ticket][i])
+                self._inflight[ref] = (slot, ticket, i)
+            done, _ = ray.wait(list(self._inflight), num_returns=1, timeout=WAIT_NOTE_S)
+            if not done:
+                free = ray.available_resources().get("CPU", 0)
+                self._log(
+                    f"no episode finished in {WAIT_NOTE_S:.0f} s ({free:g} CPUs free on the "
+                    "cluster): an actor waits for a CPU, or the cluster is slow"
+                )
+            for ref in done:
+                slot, ticket, i = self._inflight.pop(ref)
+                self._idle.append(slot)
+                if ticket not in self._results:  # a dropped batch
+                    continue
+                try:
+                    self._results[ticket][i] = ray.get(ref)
+                except RayActorError as exc:
+                    key = (ticket, i)
+                    self._tries[key] = self._tries.get(key, 0) + 1
+                    if self._tries[key] > MAX_RESUBMITS:
+                        self._drop(ticket)
+                        return ticket, RuntimeError(
+                            f"episode {i} of a batch: its Ray worker died {self._tries[key]} "
+                            f"times ({_first_line(exc)}); giving up"
+                        )
+                    self._replace(slot, exc)
+                    self._todo.appendleft(key)
+                    continue
+                except Exception as exc:
+                    self._drop(ticket)
+                    return ticket, exc
+                res = self._results[ticket]
+                if all(p is not None for p in res):
+                    self._drop(ticket)
+                    return ticket, res  # type: ignore[return-value]
 
     def close(self) -> None:
         actors, self._actors = self._actors, []
+        self._todo.clear()
+        self._inflight.clear()
         for a in actors:
             with contextlib.suppress(Exception):
                 self._ray.kill(a, no_restart=True)

@@ -12,8 +12,14 @@ of a batch does not depend on how it is spread over workers:
 - :class:`ProcessExecutor` spreads them over spawned worker processes, each of which builds
   its ``PunchEnv`` once and keeps it.
 
-This is the seam a distributed backend plugs into: anything with ``play(thetas) ->
-list[Play]``, ``workers`` and ``close()`` (:class:`RolloutExecutor`).
+Batches can also be in flight together: :meth:`BatchExecutor.submit` queues one and returns
+a ticket, :meth:`BatchExecutor.next_batch` waits for the next batch that is complete (the
+oldest first) and returns its ticket and plays. The plays of all batches share the workers
+in the order they were submitted, so the seeds of a run keep every core busy
+(:func:`hoapcom.app.jobs.run_episodic`); :meth:`BatchExecutor.play` is one batch, waited for.
+
+This is the seam a distributed backend plugs into: a :class:`BatchExecutor` with ``submit``,
+``next_batch``, ``workers`` and ``close()`` (:class:`RolloutExecutor`).
 """
 
 from __future__ import annotations
@@ -22,8 +28,10 @@ import os
 import signal
 import threading
 import time
+from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -79,13 +87,71 @@ class Play:
         return len(self.trajectory["t"])
 
 
+#: what a finished batch holds: its plays in order, or the error one of them raised
+BatchResult = list[Play] | BaseException
+
+
 class RolloutExecutor(Protocol):
-    """Plays a batch of weight vectors and returns their plays in order."""
+    """Plays batches of weight vectors and returns their plays in order."""
 
     workers: int
 
     def play(self, thetas: Sequence[np.ndarray]) -> list[Play]: ...
 
+    def submit(self, thetas: Sequence[np.ndarray]) -> int: ...
+
+    def next_batch(self) -> tuple[int, BatchResult]: ...
+
+    def close(self) -> None: ...
+
+
+class BatchExecutor(ABC):
+    """The batch bookkeeping of every executor: tickets, finished batches, :meth:`play`.
+
+    Subclasses implement :meth:`_enqueue` (start playing a batch) and :meth:`_wait` (block
+    until some batch in flight is finished and return it).
+    """
+
+    workers: int = 1
+
+    def __init__(self) -> None:
+        self._tickets = 0
+        self._finished: dict[int, BatchResult] = {}  # finished, not yet handed out
+
+    def submit(self, thetas: Sequence[np.ndarray]) -> int:
+        """Queue the batch ``thetas`` (each (n,) m/s); returns its ticket."""
+        ticket = self._tickets
+        self._tickets += 1
+        self._enqueue(ticket, [np.array(t, dtype=float) for t in thetas])
+        return ticket
+
+    def next_batch(self) -> tuple[int, BatchResult]:
+        """The next finished batch, the oldest first: (ticket, its plays in order, or the
+        exception one of its plays raised). Blocks until one is finished."""
+        if not self._finished:
+            ticket, result = self._wait()
+            self._finished[ticket] = result
+        ticket = min(self._finished)
+        return ticket, self._finished.pop(ticket)
+
+    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]:
+        """Play one batch and wait for it (other batches in flight go on and stay queued)."""
+        ticket = self.submit(thetas)
+        while ticket not in self._finished:
+            done, result = self._wait()
+            self._finished[done] = result
+        result = self._finished.pop(ticket)
+        if isinstance(result, BaseException):
+            raise result
+        return result
+
+    @abstractmethod
+    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None: ...
+
+    @abstractmethod
+    def _wait(self) -> tuple[int, BatchResult]: ...
+
+    @abstractmethod
     def close(self) -> None: ...
 
 
@@ -107,22 +173,35 @@ class _Player:
         self.env.close()
 
 
-class InProcessExecutor:
-    """Plays every weight vector in this process, on one PunchEnv built at the first play."""
+class InProcessExecutor(BatchExecutor):
+    """Plays every weight vector in this process, on one PunchEnv built at the first play;
+    batches in flight are played whole, in the order they were submitted."""
 
     workers = 1
 
     def __init__(self, config: RunConfig, env_factory: EnvFactory | None = None) -> None:
+        super().__init__()
         self.config = config
         self.env_factory = env_factory
         self._player: _Player | None = None
+        self._queue: deque[tuple[int, list[np.ndarray]]] = deque()
 
-    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]:
+    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
+        self._queue.append((ticket, thetas))
+
+    def _wait(self) -> tuple[int, BatchResult]:
+        if not self._queue:
+            raise RuntimeError("next_batch() with no batch in flight")
+        ticket, thetas = self._queue.popleft()
         if self._player is None:
             self._player = _Player(self.config, self.env_factory)
-        return [self._player.play(np.asarray(t, dtype=float)) for t in thetas]
+        try:
+            return ticket, [self._player.play(t) for t in thetas]
+        except Exception as exc:  # the caller's: it raises it where its batch was asked for
+            return ticket, exc
 
     def close(self) -> None:
+        self._queue.clear()
         if self._player is not None:
             self._player.close()
             self._player = None
@@ -151,10 +230,12 @@ def _play_in_worker(theta: np.ndarray) -> Play:
     return _WORKER.play(theta)
 
 
-class ProcessExecutor:
+class ProcessExecutor(BatchExecutor):
     """Plays weight vectors over ``workers`` spawned processes, each with its own PunchEnv.
 
-    ``env_factory`` (RunConfig -> env) must be picklable (a module-level function) when given.
+    Every play of every batch in flight is one task of the pool, taken by the next free
+    worker in the order the batches were submitted. ``env_factory`` (RunConfig -> env) must
+    be picklable (a module-level function) when given.
     """
 
     def __init__(
@@ -164,6 +245,7 @@ class ProcessExecutor:
 
         if workers < 1:
             raise ValueError(f"workers = {workers}: must be >= 1")
+        super().__init__()
         self.workers = int(workers)
         self._pool: ProcessPoolExecutor | None = ProcessPoolExecutor(
             max_workers=self.workers,
@@ -171,14 +253,30 @@ class ProcessExecutor:
             initializer=_init_worker,
             initargs=(config.to_dict(), env_factory, os.getpid()),
         )
+        self._batches: dict[int, list[Future]] = {}
 
-    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]:
+    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
         if self._pool is None:
-            raise RuntimeError("play() after close()")
-        return list(self._pool.map(_play_in_worker, [np.asarray(t) for t in thetas]))
+            raise RuntimeError("submit() after close()")
+        self._batches[ticket] = [self._pool.submit(_play_in_worker, t) for t in thetas]
+
+    def _wait(self) -> tuple[int, BatchResult]:
+        if not self._batches:
+            raise RuntimeError("next_batch() with no batch in flight")
+        while True:
+            for ticket, futures in self._batches.items():
+                if all(f.done() for f in futures):
+                    del self._batches[ticket]
+                    try:
+                        return ticket, [f.result() for f in futures]
+                    except Exception as exc:
+                        return ticket, exc
+            pending = [f for fs in self._batches.values() for f in fs if not f.done()]
+            wait(pending, return_when=FIRST_COMPLETED)
 
     def close(self) -> None:
         pool, self._pool = self._pool, None
+        self._batches.clear()
         if pool is None:
             return
         procs = list(getattr(pool, "_processes", {}).values())
