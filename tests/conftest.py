@@ -1,14 +1,30 @@
-"""Shared fixtures: the HOAP-2 and two example-robot-data humanoids."""
+"""Shared fixtures: the HOAP-2 and two example-robot-data humanoids.
+
+numpy's BLAS is pinned to one thread here, before numpy is first imported, as the command
+line does (``hoapcom.entry``) and every Ray worker (``hoapcom.app.ray_backend.WORKER_ENV``):
+the controller's matrix products round differently with another thread count, so the tests'
+in-process plays have the bits of the command line's and of Ray's.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import sys
 
-import example_robot_data as erd
-import numpy as np
-import pytest
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+if "numpy" in sys.modules:  # pragma: no cover - a plugin imported numpy first
+    import warnings
 
-from hoapcom.robot import Robot, SoleRect, load_hoap2
+    warnings.warn("numpy was imported before conftest.py pinned its BLAS threads", stacklevel=1)
+
+from pathlib import Path  # noqa: E402
+
+import example_robot_data as erd  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from hoapcom.robot import Robot, SoleRect, load_hoap2  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -198,3 +198,32 @@ def test_the_local_backend_never_imports_ray() -> None:
         "assert 'ray' not in sys.modules, 'ray imported'"
     )
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
+
+
+def test_batches_in_flight_on_ray_come_back_whole_and_in_order(cluster: Any) -> None:
+    """Several batches submitted together share the actors and each comes back whole, in its
+    own order, with the plays of the batches played one at a time."""
+    from hoapcom.app.ray_backend import RayExecutor
+
+    config = _config("cmaes")
+    n = 10 * 20  # the shortened runs' 10 x 20 basis
+    rng = np.random.default_rng(4)
+    batches = [[rng.normal(0.0, 0.01, n) for _ in range(k)] for k in (2, 1, 3)]
+    ex = RayExecutor(config, 2)
+    try:
+        solo = [ex.play(b) for b in batches]
+        tickets = [ex.submit(b) for b in batches]
+        got = {}
+        while len(got) < len(tickets):
+            t, plays = ex.next_batch()
+            assert not isinstance(plays, BaseException)
+            got[t] = plays
+    finally:
+        ex.close()
+
+    def outcomes(plays: list) -> list:
+        return [{k: v for k, v in p.outcome.items() if k != "wall_seconds"} for p in plays]
+
+    for t, want in zip(tickets, solo, strict=True):
+        assert outcomes(got[t]) == outcomes(want)
+        assert [p.trajectory for p in got[t]] == [p.trajectory for p in want]

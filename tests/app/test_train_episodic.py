@@ -60,16 +60,9 @@ def _assert_same_run(a: Path, b: Path) -> None:
     for name in ("metrics.csv", "seed_0/evals.csv"):
         ra, rb = _rows(a / name), _rows(b / name)
         assert len(ra) == len(rb) and [x.keys() for x in ra] == [y.keys() for y in rb], name
-        for x, y in zip(ra, rb, strict=True):
-            # the learner above bit for bit; the logged integers exactly, the floats bit for bit
-            # on the machines before and within 1e-9 relative on an AVX-512 machine, where the
-            # monitored sole slip and ZMP margin have differed between processes in their
-            # 11th-13th digits (cause not found)
-            for k, v in x.items():
-                if v.lstrip("-").isdigit():
-                    assert v == y[k], (name, k)
-                else:
-                    assert float(v) == pytest.approx(float(y[k]), rel=1e-9, abs=1e-15), (name, k)
+        # every logged number too (the tests pin numpy's BLAS to one thread, like the command
+        # line and the Ray workers: tests/conftest.py)
+        assert ra == rb, name
 
 
 #: the learners run end to end: the kind and its extra settings (cmaes-tilt: the sole tilt as
@@ -323,14 +316,19 @@ def test_presets() -> None:
     assert preset_config("paper") == RunConfig()  # the paper's protocol: the defaults
     cma, pgpe = preset_config("cmaes"), preset_config("pgpe")
     assert cma.learner.kind == "cmaes" and pgpe.learner.kind == "pgpe"
-    assert cma.sim_dict() == pgpe.sim_dict()  # the same rule ...
+    assert cma.task == pgpe.task  # the same rule ...
     assert cma.task.recovery_time == 1.0 and cma.task.max_foot_tilt_deg == 2.0
-    # ... seeds, and PGPE's budget is the CMA-ES global search's, before its local restart
-    assert cma.run_dict() == {**pgpe.run_dict(), "episodes": 1328}
-    assert cma.learner.restart_episodes == pgpe.episodes_to_train == 1008
-    assert cma.episodes_to_train == 1008 + 20 * cma.learner.population
+    # ... in the same world, the default's robot with its fixed links merged
+    assert cma.world == pgpe.world.replace(merge_fixed_links=True)
+    # ... seeds; the default: 30 generations of global search, the restart, 20 of local search
+    assert cma.run_dict() == {**pgpe.run_dict(), "episodes": 800}
+    assert cma.learner.restart_episodes == 30 * cma.learner.population
+    assert cma.episodes_to_train == 800 == (30 + 20) * cma.learner.population
+    assert pgpe.episodes_to_train == 1008  # PGPE's: the earlier default's global search
     differ = {k for k, v in cma.learner.to_dict().items() if pgpe.learner.to_dict()[k] != v}
-    assert differ == {"kind", "cmaes_covariance", "restart_episodes"}  # ... and basis
+    # ... and the basis, cut in time for the default
+    assert differ == {"kind", "cmaes_covariance", "restart_episodes", "t_support"}
+    assert cma.learner.t_support == 2.0
     assert not cma.init_from and "init_from" not in cma.to_dict()["run"]
 
 
