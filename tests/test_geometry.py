@@ -190,3 +190,17 @@ def test_polygon_checks_reject_clockwise_and_nonconvex() -> None:
         SupportRegion(RECT, -0.001)
     with pytest.raises(ConfigError, match="K >= 3"):
         clamp_to_polygon(np.zeros(2), RECT[:2])
+
+
+def test_polygon_margin_is_support_polygon_margin_bit_for_bit() -> None:
+    from hoapcom.geometry import PolygonMargin
+
+    rng = np.random.default_rng(11)
+    hexagon = convex_hull_2d(rng.normal(0.0, 0.05, (40, 2)))
+    for poly in (RECT, hexagon):
+        margin = PolygonMargin(poly)
+        # inside, outside beyond an edge and beyond a corner
+        for p in rng.uniform(-0.15, 0.15, (500, 2)):
+            assert margin(p) == support_polygon_margin(p, poly)
+    with pytest.raises(ConfigError, match="counter-clockwise"):
+        PolygonMargin(RECT[::-1])

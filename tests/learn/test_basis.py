@@ -123,3 +123,68 @@ def test_affine_scaler_maps_range_onto_box_and_back() -> None:
         AffineStateScaler(x_range_m=(0.1, 0.1))
     with pytest.raises(LearnConfigError, match="box"):
         AffineStateScaler(x_range_m=(0.0, 0.1), box=(0.0, np.nan))
+
+
+# --- the compact time support (learner.t_support) -------------------------------------------
+def _compact(c: float = 2.0) -> GaussianBasis:
+    return GaussianBasis(n_x=5, n_t=12, t_range=(2.0, 4.0), normalized=False, t_support=c)
+
+
+def test_compact_support_is_the_cut_and_shifted_gaussian() -> None:
+    b, plain = _compact(2.0), GaussianBasis(n_x=5, n_t=12, t_range=(2.0, 4.0), normalized=False)
+    wx, wt = b.widths
+    assert wt == pytest.approx(2.0 / 11.0)
+    cut = np.exp(-0.5 * 2.0**2)
+    rng = np.random.default_rng(5)
+    for x in np.column_stack([rng.uniform(-1.5, 0.5, 400), rng.uniform(1.0, 5.0, 400)]):
+        z = (x[1] - b.centres[:, 1]) / wt
+        h = np.where(np.abs(z) < 2.0, np.exp(-0.5 * z**2) - cut, 0.0)
+        g = np.exp(-0.5 * ((x[0] - b.centres[:, 0]) / wx) ** 2)
+        np.testing.assert_allclose(b(x), g * h, rtol=1e-12, atol=1e-15)
+        # inside its support each feature is the plain one minus the constant tail
+        inside = np.abs(z) < 2.0
+        np.testing.assert_allclose(b(x)[inside], plain(x)[inside] - g[inside] * cut, atol=1e-15)
+
+
+def test_compact_support_vanishes_exactly_outside_and_is_continuous_at_the_cut() -> None:
+    b = _compact(2.0)
+    wt = b.widths[1]
+    assert b.support_start == pytest.approx(2.0 - 2.0 * wt)
+    assert b.support_end == pytest.approx(4.0 + 2.0 * wt)
+    for t in (0.5, 1.0, b.support_start - 1e-9, b.support_end + 1e-9, 6.0):
+        phi = b(np.array([-0.5, t]))
+        assert not phi.any(), t  # exactly 0.0, every feature
+    # the first feature just inside its support is about (distance) * its slope: continuous
+    eps = 1e-6
+    phi = b(np.array([-0.5, b.support_start + eps])).reshape(b.shape)
+    assert 0.0 < phi[:, 0].max() < 1e-5
+    # the support widths count from every centre
+    assert b.support_start == pytest.approx(b.centres[0, 1] - 2.0 * wt)
+
+
+def test_compact_support_batch_equals_one_at_a_time() -> None:
+    b = _compact(3.0)
+    X = np.column_stack(
+        [np.linspace(-1.2, 0.2, 301), np.linspace(1.0, 4.9, 301)]
+    )  # across both cuts
+    B = b.batch(X)
+    for i, x in enumerate(X):
+        np.testing.assert_allclose(B[i], b(x), rtol=1e-13, atol=1e-16)
+    assert (B[X[:, 1] < b.support_start] == 0.0).all()
+
+
+def test_without_a_support_the_basis_never_vanishes() -> None:
+    b = GaussianBasis(n_x=5, n_t=12, t_range=(2.0, 4.0), normalized=False)
+    assert b.support_start == -np.inf and b.support_end == np.inf
+    assert b(np.array([-0.5, 0.5])).max() > 0.0
+
+
+@pytest.mark.parametrize(
+    ("kw", "field"),
+    [({"t_support": 0.5, "normalized": False}, "t_support"), ({"t_support": 2.0}, "t_support")],
+)
+def test_bad_support_settings_are_refused_with_the_field(kw: dict, field: str) -> None:
+    with pytest.raises(LearnConfigError, match=field):
+        LearnerConfig(**kw)
+    with pytest.raises(LearnConfigError, match=field):
+        GaussianBasis(**kw)

@@ -82,3 +82,22 @@ def test_theta_is_read_only_and_validated(policy: GaussianPolicy) -> None:
         GaussianPolicy(policy.basis, sigma=0.0)
     with pytest.raises(LearnConfigError, match="action_low"):
         GaussianPolicy(policy.basis, sigma=0.1, action_low=0.2, action_high=0.1)
+
+
+def test_a_compact_basis_policy_is_exactly_zero_before_its_support() -> None:
+    from hoapcom.learn import DeterministicPolicy, LearnerConfig
+
+    cfg = LearnerConfig(
+        n_basis_x=5, n_basis_t=12, t_low=2.0, t_high=4.0, normalized=False, t_support=2.0
+    )
+    negative = -np.abs(np.random.default_rng(2).normal(0.1, 0.05, 60))  # every product -0.0
+    pol = DeterministicPolicy(cfg, negative)
+    assert pol.zero_until == pytest.approx(2.0 - 2.0 * 2.0 / 11.0)
+    for t in (0.5, 1.0, pol.zero_until - 1e-12):
+        a = pol.mean_action(np.array([-0.5, t]))
+        assert a == 0.0 and math.copysign(1.0, a) == 1.0  # +0.0, not -0.0
+    later = np.array([-0.5, 2.5])
+    phi = pol.basis(later)
+    assert pol.mean_action(later) == min(max(float(negative @ phi), -0.3), 0.3) < 0.0
+    # a basis without a support has no such time
+    assert DeterministicPolicy(LearnerConfig(), np.zeros(100)).zero_until == -math.inf

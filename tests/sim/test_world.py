@@ -23,3 +23,21 @@ def test_the_world_falls_with_the_controllers_gravity() -> None:
     # the capture point's default g is the same: x + v sqrt(h / g)
     assert capture_point(0.0, 1.0, G) == 1.0
     assert capture_point(0.0, 1.0, 0.25) == math.sqrt(0.25 / G)
+
+
+def test_the_held_ball_rests_exactly_where_it_was_placed() -> None:
+    """World.step reads the held ball's position once: it must not move until its release
+    (the lift cancels its weight to the last bit, nothing touches it)."""
+    world = World()
+    try:
+        world.reset()
+        home = pb.getBasePositionAndOrientation(world.ball, physicsClientId=world.client)
+        for _ in range(200):  # 1 s of ticks with the ball held
+            world.step()
+            assert not world.ball_released
+        now = pb.getBasePositionAndOrientation(world.ball, physicsClientId=world.client)
+        vel = pb.getBaseVelocity(world.ball, physicsClientId=world.client)
+    finally:
+        world.close()
+    assert now == home  # bit for bit, position and orientation
+    assert vel == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
