@@ -292,6 +292,7 @@ def run_training(
     log: Callable[[str], None] | None = None,
     backend: str = "local",
     ray_address: str | None = None,
+    seeds_at_once: int | None = None,
 ) -> dict[str, Any]:
     """Train every seed of config into the folder out; returns summary.json's content.
 
@@ -303,7 +304,8 @@ def run_training(
     episode)`` is called after each episode in the process that runs it (tests).
     ``backend="ray"`` runs the workers on a Ray cluster (:mod:`hoapcom.app.ray_backend`;
     ``ray_address``: ``auto``, HOST:PORT, or None for RAY_ADDRESS / a local instance) with
-    the same bits; this process still writes the run folder.
+    the same bits; this process still writes the run folder. An episodic learner trains
+    ``seeds_at_once`` seeds together (None: all; 1: the seeds in turn), with the same bits.
 
     Raises RunConfigError / RunFolderError / CheckpointError before anything runs, RunFailed
     if a seed failed (the others finish), KeyboardInterrupt when interrupted.
@@ -367,7 +369,14 @@ def run_training(
         try:
             if config.learner.episodic:
                 failures = run_episodic(
-                    jobs, config, n_workers, bar.handle, env_factory, on_episode, backend
+                    jobs,
+                    config,
+                    n_workers,
+                    bar.handle,
+                    env_factory,
+                    on_episode,
+                    backend,
+                    seeds_at_once,
                 )
             elif backend == "local" and (n_workers == 1 or not jobs):
                 failures = run_in_process(jobs, bar.handle)

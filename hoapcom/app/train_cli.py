@@ -52,13 +52,19 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m hoapcom.train",
         description="Learn the forward CoM velocity of the HOAP-2 punch (Matsubara et al., "
-        "ICRA 2007). Defaults reproduce the paper: 3000 episodes x 5 seeds.",
+        f"ICRA 2007). The default is the {DEFAULT_PRESET} preset (separable CMA-ES from zero, "
+        "5 seeds x 800 episodes); --preset paper is the paper's protocol (its actor-critic, "
+        "3000 episodes x 5 seeds).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Precedence: defaults < --config FILE < --set < --episodes/--seeds. "
         "Exit codes: 0 ok, 2 bad input, 3 checkpoint/run-folder problem, 4 divergence (NaN), "
         "1 crash, 130 interrupted.",
     )
-    p.add_argument("--episodes", type=int, help="episodes per seed (run.episodes; paper 3000)")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        help="episodes per seed (run.episodes; default preset 800, paper 3000)",
+    )
     p.add_argument("--seeds", help="seeds, e.g. 0,1,2 or 0-4 (run.seeds; paper 5 seeds)")
     p.add_argument(
         "--workers",
@@ -92,7 +98,9 @@ def _parser() -> argparse.ArgumentParser:
         + "; ".join(f"{k}: {v}" for k, v in sorted(PRESETS.items()))
         + f" (default: {DEFAULT_PRESET})",
     )
-    add_config_arguments(p, "TOML file: [run] [learner] [sim] [balance]", "learner.eta=0.1")
+    add_config_arguments(
+        p, "TOML file: [run] [learner] [world] [task] [balance]", "learner.eta=0.1"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     return p
