@@ -9,7 +9,7 @@ which builds the worker's PunchEnv, is a warm-up), so a change in the machine's 
 alike; reported are medians over the repeats. The Ray overhead per rollout is the median batch
 wall time of Ray over that of the local pool at the same number of workers, minus 1. From the
 measured per-rollout cost (the in-process case) the script estimates the wall time of the
-default run (5 seeds x 1008 training episodes from zero) on 8, 32 and 128 cores.
+default run (5 seeds, the preset's training episodes, from zero) on 8, 32 and 128 cores.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from common import machine, table, write_json  # noqa: E402
 from hoapcom.app.rollouts import InProcessExecutor, ProcessExecutor  # noqa: E402
 from hoapcom.app.sources import preset_config  # noqa: E402
 
-SEEDS = 5  # the default run: 5 seeds x 63 generations of 16
+SEEDS = 5  # the default run: 5 seeds x the preset's generations of 16
 CORES = (8, 32, 128)
 
 
@@ -55,8 +55,8 @@ def _executors(config, workers: tuple[int, ...]) -> dict[str, object]:
 
 
 def _estimate(c: float, overhead: float, population: int, generations: int) -> list[dict]:
-    """Wall time [h] of the default run: the seeds in turn (as run_episodic schedules them) and
-    all seeds' generations side by side (a scheduler that interleaved the seeds)."""
+    """Wall time [h] of the default run: the seeds in turn (how runs were scheduled before)
+    and all seeds' generations side by side (how run_episodic schedules them now)."""
     per_gen = population + 1  # the candidates and the mean policy
     cost = c * (1.0 + overhead)
     after = 3  # per seed after training: the final mean, under the paper's rule, the best play

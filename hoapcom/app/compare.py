@@ -83,7 +83,8 @@ def run_row(run: Path) -> dict[str, Any]:
     return {
         "run": str(run),
         "learner": kind,
-        "basis": f"{learner.n_basis_x} x {learner.n_basis_t}",
+        "basis": f"{learner.n_basis_x} x {learner.n_basis_t}"
+        + (f", cut at {learner.t_support:g} widths" if learner.t_support else ""),
         "population": learner.population if learner.episodic else None,
         "rule": {
             "recovery_time": cfg.task.recovery_time,
@@ -178,6 +179,18 @@ def _hours(s: float | None) -> str:
     return "n/a" if s is None else f"{s / 3600:.1f} h"
 
 
+def _name(row: dict[str, Any], shared: bool) -> str:
+    """The learner; with its seeds when another run of the table has the same learner."""
+    if not shared:
+        return str(row["learner"])
+    seeds = [int(s) for s in row["seeds"]]
+    contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    which = (
+        f"{seeds[0]}-{seeds[-1]}" if contiguous and len(seeds) > 1 else ", ".join(map(str, seeds))
+    )
+    return f"{row['learner']} (seeds {which})"
+
+
 def table(rows: list[dict[str, Any]]) -> str:
     """The comparison as a markdown table."""
     head = (
@@ -186,13 +199,15 @@ def table(rows: list[dict[str, Any]]) -> str:
         "plays standing, nominal + 5 perturbed |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
+    kinds = [r["learner"] for r in rows]
     for r in rows:
+        name = _name(r, kinds.count(r["learner"]) > 1)
         rob = r["robustness"]
         robust = "n/a" if rob is None else f"{rob['standing']}/{rob['plays']}"
         share = r["training_fall_or_jump_share"]
         falls = "n/a" if share is None else f"{100 * share:.1f} %"
         lines.append(
-            f"| {r['learner']}, final policy | {r['basis']} | {r['episodes_per_seed']} | "
+            f"| {name}, final policy | {r['basis']} | {r['episodes_per_seed']} | "
             f"{r['ratio_mean']:.2f}x +- {r['ratio_std']:.2f} | "
             f"{r['finals_standing']}/{len(r['seeds'])} | "
             f"{_fmt_eps(r['episodes_to_ratio']['2.0'])} | "
@@ -207,7 +222,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             brobust = "n/a" if brob is None else f"{brob['standing']}/{brob['plays']}"
             tilt = "n/a" if b["foot_tilt_max_deg"] is None else f"{b['foot_tilt_max_deg']:.2f} deg"
             lines.append(
-                f"| {r['learner']}, best standing play | {r['basis']} | "
+                f"| {name}, best standing play | {r['basis']} | "
                 f"{r['episodes_per_seed']} | {b['ratio_mean']:.2f}x +- {b['ratio_std']:.2f} | "
                 f"{b['standing']}/{len(r['seeds'])} | | | {falls} | {tilt} | "
                 f"{_hours(r['wall_seconds'])} | {brobust} |"
@@ -270,7 +285,8 @@ def plot_curves(
         )
         ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
         ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
-        ax.set_title(f"{row['learner']}, {row['basis']} basis\n({what})", fontsize=9)
+        title = _name(row, [r["learner"] for r in rows].count(row["learner"]) > 1)
+        ax.set_title(f"{title}, {row['basis']} basis\n({what})", fontsize=9)
         ax.set_xlabel("training episodes per seed")
         integer_ticks(ax.xaxis)
         ax.grid(alpha=0.3)

@@ -477,3 +477,12 @@ def test_a_restart_leaves_the_generations_before_it_alone_and_starts_at_the_best
             progress=False,
             figures=False,
         )
+
+
+def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
+    from hoapcom.app.compare import _name
+
+    row = {"learner": "cmaes", "seeds": [5, 6, 7, 8, 9]}
+    assert _name(row, shared=False) == "cmaes"
+    assert _name(row, shared=True) == "cmaes (seeds 5-9)"
+    assert _name({"learner": "pgpe", "seeds": [0, 2]}, shared=True) == "pgpe (seeds 0, 2)"
