@@ -24,12 +24,12 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 
 import numpy as np
 import pybullet as pb
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing
 from hoapcom.sim.errors import PolicyError
+from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.world import World
 
@@ -45,47 +45,6 @@ SHARED_STARTS_KEPT = 4
 
 class SharedStartWarning(UserWarning):
     """An episode that could share its start was played from the start (same numbers)."""
-
-
-@dataclass
-class Transition:
-    """One 50 ms learning step."""
-
-    t: float  # s, time at the start of the step
-    com_x: float  # m, state: CoM x relative to the support-polygon centre (measured)
-    action: float | None  # m/s, target CoM x velocity (None: hold)
-    reward: float
-    done: bool
-
-
-@dataclass
-class Outcome:
-    """Summary of one episode (all SI units)."""
-
-    momentum: float = 0.0  # kg m/s, ball momentum at the end of the episode
-    ball_speed: float = 0.0  # m/s, at the end of the episode
-    ball_speed_max: float = 0.0  # m/s, maximum over the episode
-    hit: bool = False  # the fist or forearm touched the ball
-    hit_time: float = math.nan  # s, first contact with the ball
-    fell: bool = False
-    jumped: bool = False  # both feet off the ground
-    fell_in_recovery: bool = False  # the fall or jump came in the stand after the episode
-    zmp_margin_min: float = math.inf  # m, min signed distance of the measured ZMP to the edge
-    foot_tilt_max_deg: float = 0.0  # deg, max sole tilt from flat
-    foot_slip_max_m: float = 0.0  # m, max horizontal sole displacement
-    com_x_max: float = -math.inf  # m, max CoM x relative to the start (measured)
-    com_x_min: float = math.inf
-    com_x_end: float = math.nan  # m, state CoM x (rel. to the polygon centre) at episode_length
-    solver_fallbacks: int = 0
-    sim_seconds: float = 0.0
-    wall_seconds: float = 0.0
-    episode_return: float = 0.0
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        return {
-            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
-        }
 
 
 class PunchEnv:

@@ -328,34 +328,6 @@ def seed_generations(
                 on_generation(seed, learner.generation)
 
 
-def train_episodic_seed(
-    out: Path,
-    config: RunConfig,
-    seed: int,
-    executor: RolloutExecutor,
-    report: Callable[[tuple], None],
-    *,
-    evaluate: bool = True,
-    env_factory: Callable[[RunConfig], Any] | None = None,
-    on_generation: Callable[[int, int], None] | None = None,
-) -> None:
-    """Train seed ``seed`` alone on ``executor`` (:func:`seed_generations`, each batch
-    waited for), then evaluate it (:func:`evaluate_seed`)."""
-    steps = seed_generations(
-        out, config, seed, report, workers=executor.workers, on_generation=on_generation
-    )
-    try:
-        thetas = next(steps)
-        while True:
-            thetas = steps.send(executor.play(thetas))
-    except StopIteration:
-        pass
-    finally:
-        steps.close()
-    if evaluate:
-        evaluate_seed(out, config, seed, executor, env_factory)
-
-
 def evaluate_seed(
     out: Path,
     config: RunConfig,
