@@ -1,7 +1,8 @@
-"""The committed results replay: the hold baseline and a learned policy, played by today's
-code, give the momentum and the trajectory their run folders recorded, bit for bit on the kind
-of CPU they were made on and within 1e-9 relative on another (whose SIMD paths in numpy and the
-compiled libraries round differently in the last bit; an AVX-512 machine: 3e-14 in momentum)."""
+"""The committed results replay: the hold baseline and the learned policies of each learner,
+played by today's code, give the momentum and the trajectory their run folders recorded, bit for
+bit on the kind of CPU they were made on and within 1e-9 relative on another (whose SIMD paths
+in numpy and the compiled libraries round differently in the last bit; an AVX-512 machine: 3e-14
+in momentum)."""
 
 from __future__ import annotations
 
@@ -64,12 +65,33 @@ def test_the_hold_baseline_replays_bit_for_bit(env_of) -> None:
     _same_play(outcome["momentum"], 0.03477988755109095, trajectory, recorded["trajectory"])
 
 
-def test_a_committed_learned_policy_replays_bit_for_bit(env_of) -> None:
-    ck = read_seed_checkpoint(PAPER_RUN / "seed_0" / "checkpoint.npz")
-    recorded = json.loads((PAPER_RUN / "seed_0" / "final_eval.json").read_text())
+@pytest.mark.parametrize(
+    "run",
+    [
+        "paper",  # the full model, the per-step actor-critic
+        "pgpe",  # the full model, a window basis played from the start
+        "repro",  # the merged model, a compact basis played from the shared start
+    ],
+)
+def test_a_committed_learned_policy_replays_bit_for_bit(env_of, run: str) -> None:
+    folder = REPO / "docs" / "results" / run / "seed_0"
+    ck = read_seed_checkpoint(folder / "checkpoint.npz")
+    recorded = json.loads((folder / "final_eval.json").read_text())
     outcome, trajectory = play(
         env_of(ck.config), LearnedPolicy(ck.policy(), make_scaler(ck.config))
     )
     _same_play(
         outcome["momentum"], recorded["outcome"]["momentum"], trajectory, recorded["trajectory"]
     )
+
+
+def test_the_default_runs_best_play_replays_as_recorded_in_training(env_of) -> None:
+    """best.npz is a candidate played inside the training's pool: played again alone, it gives
+    the numbers the training recorded for it."""
+    folder = REPO / "docs" / "results" / "repro" / "seed_0"
+    ck = read_seed_checkpoint(folder / "best.npz")
+    recorded = json.loads((folder / "best_eval.json").read_text())["evaluation"]
+    outcome, _ = play(env_of(ck.config), LearnedPolicy(ck.policy(), make_scaler(ck.config)))
+    for key in ("momentum", "zmp_margin_min", "foot_tilt_max_deg", "foot_slip_max_m"):
+        assert outcome[key] == pytest.approx(recorded[key], rel=1e-9, abs=1e-15), key
+    assert not (outcome["fell"] or outcome["jumped"])
