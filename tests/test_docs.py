@@ -24,7 +24,7 @@ def _snippets(path: Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/control.md"])
+@pytest.mark.parametrize("doc", ["README.md", "docs/control.md", "docs/sim.md"])
 def test_doc_snippets_run(doc: str) -> None:
     blocks = _snippets(REPO / doc)
     assert blocks, f"no python snippet in {doc}"

@@ -4,16 +4,18 @@
 state scaling) and the nested configurations of the learner
 (:class:`hoapcom.learn.LearnerConfig`), the simulated world and the punch task
 (:class:`hoapcom.sim.config.WorldConfig`, :class:`hoapcom.sim.config.TaskConfig`) and the
-balance controller (:class:`hoapcom.control.balance.BalanceConfig`). The defaults are the
-paper's; ``hoapcom/app/presets/*.toml`` are the presets a new run starts from.
+balance controller (:class:`hoapcom.control.balance.BalanceConfig`), and the ranges of the
+world's parameters that the held-out test worlds are drawn from
+(:class:`hoapcom.sim.uncertainty.UncertaintyConfig`; training plays the nominal world). The
+defaults are the paper's; ``hoapcom/app/presets/*.toml`` are the presets a new run starts from.
 
 Sources of a configuration, later ones win:
 
 1. the defaults of the dataclasses (or a preset, ``--preset NAME``);
 2. a file (``--config FILE``): TOML with the sections ``[run]``, ``[learner]``, ``[world]``,
-   ``[task]``, ``[balance]`` (and ``[balance.pid]``, ``[balance.compensation]``), or the
-   ``config.json`` a run wrote (same structure; the ``[sim]`` section of older run folders is
-   read as its ``[world]`` and ``[task]`` fields);
+   ``[task]``, ``[balance]`` (and ``[balance.pid]``, ``[balance.compensation]``),
+   ``[uncertainty]``, or the ``config.json`` a run wrote (same structure; the ``[sim]`` section
+   of older run folders is read as its ``[world]`` and ``[task]`` fields);
 3. ``--set section.field=value`` overrides (value in TOML syntax; bare words are strings).
 
 Unknown sections or fields raise :class:`RunConfigError` naming the offending key and listing
@@ -38,6 +40,7 @@ from hoapcom.learn import LearnConfigError, LearnerConfig
 from hoapcom.learn.config import BASIS_FIELDS
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
+from hoapcom.sim.uncertainty import UncertaintyConfig
 
 __all__ = [
     "MAX_SEEDS",
@@ -53,7 +56,7 @@ __all__ = [
 # The paper's Fig. 6: snapshots of the punch at these times [s].
 PAPER_SNAPSHOT_TIMES: tuple[float, ...] = (1.832, 2.868, 3.492, 3.705, 3.858)
 
-SECTIONS = ("run", "learner", "world", "task", "balance")
+SECTIONS = ("run", "learner", "world", "task", "balance", "uncertainty")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
 RESULT_SECTIONS = ("learner", "world", "task", "balance")
 RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
@@ -156,6 +159,10 @@ class RunConfig(Config):
     world: WorldConfig = setting(default_factory=WorldConfig, doc="the simulated world")
     task: TaskConfig = setting(default_factory=TaskConfig, doc="the punch episode")
     balance: BalanceConfig = setting(default_factory=BalanceConfig, doc="the balance controller")
+    uncertainty: UncertaintyConfig = setting(
+        default_factory=UncertaintyConfig,
+        doc="ranges of the world's parameters: the held-out test worlds of hoapcom.robustness",
+    )
 
     def _validate(self) -> None:
         if not self.seeds:
@@ -231,6 +238,7 @@ class RunConfig(Config):
             "world": self.world.to_dict(),
             "task": self.task.to_dict(),
             "balance": balance,
+            "uncertainty": self.uncertainty.to_dict(),
         }
 
     @classmethod
@@ -332,6 +340,7 @@ def build_config(d: Mapping[str, Any], where: str) -> RunConfig:
         "world": WorldConfig.from_dict,
         "task": TaskConfig.from_dict,
         "balance": BalanceConfig.from_dict,
+        "uncertainty": UncertaintyConfig.from_dict,
     }
     for section, build in builders.items():
         try:

@@ -3,6 +3,7 @@
 Usage::
 
     python -m hoapcom.robustness RUN [RUN ...] [--checkpoint best.npz] [--perturbation kp250]
+    python -m hoapcom.robustness RUN --test-worlds [N] [--test-seed S] [--sweep [STEPS]]
 
 Each seed's policy (``RUN/seed_N/checkpoint.npz``, the final one, by default; ``best.npz`` or
 ``averaged.npz`` with ``--checkpoint``) is played deterministically on each perturbation of its
@@ -26,6 +27,11 @@ of the CoM at the end of the episode (``omega = sqrt(g / z_com)``, v from its la
 the toe edge no ankle strategy can stop it. ``python -m hoapcom.compare`` counts the lines.
 ``--set`` (and ``--config``) change the world, task or balance settings on top of each run's
 configuration and of the perturbation, as in ``python -m hoapcom.evaluate``.
+
+``--test-worlds N`` (50 when given bare) plays each seed's policy on N worlds drawn from the run's
+``[uncertainty]`` ranges with a held-out test seed, and ``--sweep STEPS`` (4 when bare) moves each
+of those parameters alone to the edges of its range (:mod:`hoapcom.app.held_out`); with either
+of them the six perturbations are played only if ``--perturbation`` names them.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -42,10 +49,12 @@ from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import USER_ERRORS
 from hoapcom.app.evaluate import checkpoint_run_config
+from hoapcom.app.held_out import play_sweep, play_test_worlds
 from hoapcom.app.run_folder import EXIT_OK, EXIT_USAGE, finite_json, write_text_atomic
 from hoapcom.app.sources import add_config_arguments
 from hoapcom.control.pendulum import capture_point
 from hoapcom.learn import CheckpointError
+from hoapcom.sim.uncertainty import TEST_SEED
 
 #: the perturbations, as --set overrides on top of the run's configuration
 PERTURBATIONS: dict[str, tuple[str, ...]] = {
@@ -99,6 +108,22 @@ def play_row(path: Path, overrides: list[str], config_path: str | None = None) -
     )
 
 
+def seed_files(run: Path, checkpoint: str) -> list[Path]:
+    """Every ``seed_N/CHECKPOINT`` of a run, in seed order; a folder without any is refused."""
+    paths = sorted(run.glob(f"seed_*/{checkpoint}"))
+    if not paths:
+        raise CheckpointError(
+            f"{run}: no seed_N/{checkpoint} in it: give a hoapcom.train run folder"
+            + ("" if checkpoint == "checkpoint.npz" else f" that keeps {checkpoint}")
+        )
+    return paths
+
+
+def stand_rule(recovery: float, max_tilt: float) -> list[str]:
+    """The from-zero target's rule as overrides: the stand after the episode, the heel rule."""
+    return [f"task.recovery_time={recovery}", f"task.max_foot_tilt_deg={max_tilt}"]
+
+
 def check_run(
     run: Path,
     checkpoint: str = "checkpoint.npz",
@@ -111,15 +136,10 @@ def check_run(
     log: Any = None,
 ) -> dict[str, list[dict[str, Any]]]:
     """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl."""
-    paths = sorted(run.glob(f"seed_*/{checkpoint}"))
-    if not paths:
-        raise CheckpointError(
-            f"{run}: no seed_N/{checkpoint} in it: give a hoapcom.train run folder"
-            + ("" if checkpoint == "checkpoint.npz" else f" that keeps {checkpoint}")
-        )
-    rule = [f"task.recovery_time={recovery}", f"task.max_foot_tilt_deg={max_tilt}"]
+    paths = seed_files(run, checkpoint)
+    rule = stand_rule(recovery, max_tilt)
     results = {}
-    for name in perturbations or list(PERTURBATIONS):
+    for name in list(PERTURBATIONS) if perturbations is None else perturbations:
         overrides = [*rule, *PERTURBATIONS[name], *(extra or [])]
         rows = [play_row(p, overrides, config_path) for p in paths]
         out = run / "robustness" / f"{name}_{Path(checkpoint).stem}.jsonl"
@@ -166,22 +186,73 @@ def main(argv: list[str] | None = None) -> int:
         metavar="DEG",
         help="a sole tilting more than this is a fall (default 2 deg)",
     )
+    ap.add_argument(
+        "--test-worlds",
+        type=int,
+        nargs="?",
+        const=50,
+        metavar="N",
+        help="also play N held-out worlds drawn from the run's [uncertainty] ranges (50 if no N "
+        "is given): RUN/robustness/held_out/",
+    )
+    ap.add_argument(
+        "--test-seed",
+        type=int,
+        default=TEST_SEED,
+        metavar="S",
+        help=f"the held-out worlds' seed, on a stream no training uses (default {TEST_SEED})",
+    )
+    ap.add_argument(
+        "--sweep",
+        type=int,
+        nargs="?",
+        const=4,
+        metavar="STEPS",
+        help="also move each [uncertainty] parameter alone to the edges of its range in STEPS "
+        "points per side (4 if none is given): RUN/robustness/sweep/",
+    )
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="processes for the held-out worlds and the sweep (default: every core)",
+    )
     add_config_arguments(ap, "TOML applied on top of each run's configuration", "world.pd_kp=280")
     args = ap.parse_args(argv)
     if not (math.isfinite(args.recovery) and args.recovery > 0):
         ap.error(f"--recovery {args.recovery}: give a positive number of seconds")
+    if args.test_worlds is not None and args.test_worlds < 1:
+        ap.error(f"--test-worlds {args.test_worlds}: give a number of worlds >= 1")
+    if args.sweep is not None and args.sweep < 1:
+        ap.error(f"--sweep {args.sweep}: give a number of steps per side >= 1")
+    if args.workers < 1:
+        ap.error(f"--workers {args.workers}: give at least 1")
+    held = args.test_worlds is not None or args.sweep is not None
+    perturbations = args.perturbation if args.perturbation or not held else []
+    log = lambda s: print(s, file=sys.stderr)  # noqa: E731
     try:
         for run in args.runs:
             check_run(
                 run,
                 args.checkpoint,
-                args.perturbation,
+                perturbations,
                 recovery=args.recovery,
                 max_tilt=args.max_tilt,
                 extra=args.overrides,
                 config_path=args.config,
-                log=lambda s: print(s, file=sys.stderr),
+                log=log,
             )
+            if not held:
+                continue
+            paths = seed_files(run, args.checkpoint)
+            rule = stand_rule(args.recovery, args.max_tilt)
+            common = {"extra": args.overrides, "config_path": args.config, "workers": args.workers}
+            if args.test_worlds is not None:
+                play_test_worlds(
+                    run, paths, rule, args.test_worlds, seed=args.test_seed, log=log, **common
+                )
+            if args.sweep is not None:
+                play_sweep(run, paths, rule, args.sweep, log=log, **common)
     except (*USER_ERRORS, CheckpointError) as exc:  # type: ignore[misc]
         print(f"hoapcom.robustness: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -130,7 +130,7 @@ def test_section_given_a_value_or_a_field_given_a_table_is_refused(tmp_path: Pat
 def test_to_dict_round_trips_through_json_and_a_config_json_file(tmp_path: Path) -> None:
     c = load_run_config(None, ["learner.eta=0.07", "task.episode_length=4.2", "run.seeds=[2,5]"])
     d = json.loads(json.dumps(c.to_dict()))
-    assert set(d) == {"run", "learner", "world", "task", "balance"}
+    assert set(d) == {"run", "learner", "world", "task", "balance", "uncertainty"}
     assert RunConfig.from_dict(d) == c
     (tmp_path / "config.json").write_text(json.dumps(d))
     assert load_run_config(tmp_path / "config.json") == c
