@@ -25,7 +25,7 @@ import multiprocessing as mp
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -35,23 +35,49 @@ from hoapcom.app.run_folder import finite_json, write_text_atomic
 from hoapcom.sim.uncertainty import PARAMETERS, TEST_SEED, draw_worlds, held_out_generator
 from hoapcom.sim.uncertainty import sweep_points as _sweep_points
 
-Job = tuple[Path, list[str], Any]  # a seed file, its overrides, the --config file or None
 Log = Callable[[str], None] | None
+T = TypeVar("T")
+R = TypeVar("R")
 
 
-def _play(job: Job) -> dict[str, Any]:
-    from hoapcom.app.robustness import play_row
-
-    path, overrides, config_path = job
-    return play_row(path, overrides, config_path)
-
-
-def play_all(jobs: Sequence[Job], workers: int) -> list[dict[str, Any]]:
-    """Every job's robustness row, in the jobs' order, over ``workers`` processes."""
+def pool_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int) -> list[R]:
+    """``[fn(j) for j in jobs]`` over ``workers`` spawned processes (here for 1 worker)."""
     if workers <= 1 or len(jobs) <= 1:
-        return [_play(j) for j in jobs]
+        return [fn(j) for j in jobs]
     with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
-        return list(ex.map(_play, jobs))
+        return list(ex.map(fn, jobs))
+
+
+def _world(job: tuple[list[Path], list[str], str | None]) -> list[dict[str, Any]]:
+    """One world: every seed file played in it (they share one PunchEnv)."""
+    from hoapcom.app.robustness import play_rows
+
+    return play_rows(*job)
+
+
+def _side(
+    job: tuple[list[Path], list[str], list[tuple[float, list[str]]], str | None],
+) -> list[dict[str, Any]]:
+    """One side of a sweep, nearest the nominal first; a seed stops at its first fall."""
+    from hoapcom.app.robustness import play_rows
+
+    paths, common, points, config_path = job
+    alive, played = list(paths), []
+    for value, overrides in points:
+        if not alive:
+            break
+        rows = play_rows(alive, [*common, *overrides], config_path)
+        played.append(
+            {
+                "value": value,
+                "seeds_played": [r["seed"] for r in rows],
+                "standing": sum(bool(r["stands"]) for r in rows),
+                "seeds_fell": [r["seed"] for r in rows if not r["stands"]],
+                "momentum": [r["momentum"] for r in rows],
+            }
+        )
+        alive = [p for p, r in zip(alive, rows, strict=True) if r["stands"]]
+    return played
 
 
 def _base(paths: list[Path], rule: list[str], extra: list[str], config_path: str | None):
@@ -82,11 +108,14 @@ def play_test_worlds(
     extra = list(extra or [])
     base = _base(paths, rule, extra, config_path)
     draws = draw_worlds(base.world, base.uncertainty, n, held_out_generator(seed))
-    pairs = [(p, d) for p in paths for d in draws]
-    rows = play_all([(p, [*rule, *extra, *d.overrides()], config_path) for p, d in pairs], workers)
-    for row, (_, d) in zip(rows, pairs, strict=True):
+    jobs = [(paths, [*rule, *extra, *d.overrides()], config_path) for d in draws]
+    by_world = [r for rows in pool_map(_world, jobs, workers) for r in rows]
+    for i, row in enumerate(by_world):
+        d = draws[i // len(paths)]
         row["world"] = d.index
         row["point"] = dict(d.point)
+    # seed-major order: seed 0 on every world, then seed 1, ...
+    rows = [by_world[w * len(paths) + s] for s in range(len(paths)) for w in range(n)]
     momentum = np.array([r["momentum"] for r in rows], dtype=float)
     standing = [bool(r["stands"]) for r in rows]
     hold = _hold_momentum(run)
@@ -141,43 +170,31 @@ def play_sweep(
     names = list(parameters or PARAMETERS)
     for name in names:
         base.uncertainty.bounds(name)  # an unknown name is refused before any play
-    out: dict[str, Any] = {}
+    sides = []  # (parameter, side, its points)
     for name in names:
         points = _sweep_points(base.world, base.uncertainty, name, steps)
-        result: dict[str, Any] = {"nominal": base.uncertainty.nominal(base.world)[name]}
         for side in ("low", "high"):
-            side_points = [(v, d) for s, v, d in points if s == side]
-            if not side_points:
-                continue
-            alive = list(paths)
-            played: list[dict[str, Any]] = []
-            first_fall = None
-            for value, draw in side_points:
-                if not alive:
-                    break
-                jobs = [(p, [*rule, *extra, *draw.overrides()], config_path) for p in alive]
-                rows = play_all(jobs, workers)
-                fell = [p for p, r in zip(alive, rows, strict=True) if not r["stands"]]
-                if fell and first_fall is None:
-                    first_fall = value
-                played.append(
-                    {
-                        "value": value,
-                        "seeds_played": [r["seed"] for r in rows],
-                        "standing": sum(bool(r["stands"]) for r in rows),
-                        "momentum": [r["momentum"] for r in rows],
-                    }
-                )
-                alive = [p for p in alive if p not in fell]
-            result[side] = {
-                "edge": base.uncertainty.bounds(name)[0 if side == "low" else 1],
-                "first_fall": first_fall,
-                "seeds_standing_at_edge": len(alive),  # the seeds that stood at every point
-                "points": played,
-            }
-        out[name] = result
-        if log is not None:
-            log(f"{run} sweep {name}: " + _describe(result))
+            pts = [(v, d.overrides()) for s, v, d in points if s == side]
+            if pts:
+                sides.append((name, side, pts))
+    jobs = [(paths, [*rule, *extra], pts, config_path) for _, _, pts in sides]
+    played = pool_map(_side, jobs, workers)
+    out: dict[str, Any] = {
+        name: {"nominal": base.uncertainty.nominal(base.world)[name]} for name in names
+    }
+    for (name, side, _), points in zip(sides, played, strict=True):
+        falls = [p["value"] for p in points if p["seeds_fell"]]
+        last = points[-1]
+        out[name][side] = {
+            "edge": base.uncertainty.bounds(name)[0 if side == "low" else 1],
+            "first_fall": falls[0] if falls else None,
+            # the seeds that stood at every point of this side, the edge included
+            "seeds_standing_at_edge": last["standing"] if len(points) == steps else 0,
+            "points": points,
+        }
+    if log is not None:
+        for name in names:
+            log(f"{run} sweep {name}: " + _describe(out[name]))
     summary = {"steps": steps, "checkpoint": paths[0].name, "parameters": out}
     write_text_atomic(
         run / "robustness" / "sweep" / f"{paths[0].stem}.json",

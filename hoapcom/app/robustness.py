@@ -70,18 +70,46 @@ CHECKPOINTS = ("checkpoint.npz", "best.npz", "averaged.npz")
 
 def play_row(path: Path, overrides: list[str], config_path: str | None = None) -> dict[str, Any]:
     """Play the policy of one seed file under overrides; its JSON line."""
+    return play_rows([path], overrides, config_path)[0]
+
+
+def play_rows(
+    paths: list[Path], overrides: list[str], config_path: str | None = None
+) -> list[dict[str, Any]]:
+    """Play the policies of several seed files under the same overrides; their JSON lines.
+
+    Seeds of one run share their world, so one PunchEnv (and its shared start) serves all of
+    them; a seed with another configuration gets its own. Each play is the one a fresh
+    PunchEnv gives (the shared start is restored bit for bit).
+    """
     from hoapcom.sim.episode import run_episode
 
-    ckpt = read_seed_checkpoint(path)
-    config = checkpoint_run_config(ckpt, config_path, overrides)
-    t0 = time.perf_counter()
-    env = build_env(config)
+    envs: dict[str, Any] = {}
+    rows = []
     try:
-        transitions, out = run_episode(env, LearnedPolicy(ckpt.policy(), make_scaler(config)))
-        z_com = float(env.com0[2])  # m, the soles are on the floor (z = 0)
-        toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
+        for path in paths:
+            t0 = time.perf_counter()
+            ckpt = read_seed_checkpoint(path)
+            config = checkpoint_run_config(ckpt, config_path, overrides)
+            key = json.dumps(config.to_dict(), sort_keys=True)
+            if key not in envs:
+                envs[key] = build_env(config)
+            env = envs[key]
+            policy = LearnedPolicy(ckpt.policy(), make_scaler(config))
+            transitions, out = run_episode(env, policy)
+            z_com = float(env.com0[2])  # m, the soles are on the floor (z = 0)
+            toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
+            rows.append(_row(ckpt, path, config, overrides, transitions, out, z_com, toe, t0))
     finally:
-        env.close()
+        for env in envs.values():
+            env.close()
+    return rows
+
+
+def _row(
+    ckpt: Any, path: Path, config: Any, overrides: list[str], transitions: list[Any], out: Any,
+    z_com: float, toe: float, t0: float,
+) -> dict[str, Any]:  # fmt: skip
     # the capture point at the end of the episode, from its last 50 ms (NaN, written as null,
     # if the robot fell inside the episode)
     v_end = (out.com_x_end - transitions[-1].com_x) / config.task.learning_dt
@@ -141,7 +169,7 @@ def check_run(
     results = {}
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
         overrides = [*rule, *PERTURBATIONS[name], *(extra or [])]
-        rows = [play_row(p, overrides, config_path) for p in paths]
+        rows = play_rows(paths, overrides, config_path)
         out = run / "robustness" / f"{name}_{Path(checkpoint).stem}.jsonl"
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))
         results[name] = rows

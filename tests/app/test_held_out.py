@@ -12,16 +12,17 @@ import pytest
 from hoapcom.sim.errors import SimConfigError
 from hoapcom.sim.uncertainty import PARAMETERS
 
-from hoapcom.app import held_out
+from hoapcom.app import held_out, robustness
 from hoapcom.app.robustness import main
 
 from ..conftest import REPO
 
 SEEDS = REPO / "docs" / "results" / "repro"
-# a short episode (the punch at 1 s) keeps the plays cheap; the worlds still differ
+# a short episode (the punch at 2 s, the policies acting from 1.64 s) keeps the plays cheap;
+# the seeds and the worlds still differ
 SHORT = [
-    "--set", "task.episode_length=1.8", "--set", "task.punch_start=1.0",
-    "--set", "task.reward_time_offset=0.5", "--recovery", "0.2",
+    "--set", "task.episode_length=2.6", "--set", "task.punch_start=2.0",
+    "--set", "task.reward_time_offset=1.5", "--recovery", "0.2",
 ]  # fmt: skip
 
 
@@ -50,6 +51,7 @@ def test_held_out_worlds_are_the_same_with_one_and_two_workers(run: Path, tmp_pa
     assert strip(a) == strip(b)
     assert [(r["seed"], r["world"]) for r in a] == [(0, 0), (0, 1), (1, 0), (1, 1)]
     assert a[0]["point"] == a[2]["point"] != a[1]["point"]  # every seed meets the same worlds
+    assert a[0]["momentum"] != a[2]["momentum"]  # and the seeds differ
     assert a[0]["momentum"] != a[1]["momentum"]  # and the worlds differ
     assert not (run / "robustness" / "nominal_checkpoint.jsonl").exists()  # no perturbations
 
@@ -77,20 +79,15 @@ def test_a_drawn_world_is_played_with_its_parameters(run: Path) -> None:
 def test_a_sweep_stops_each_seed_at_its_first_fall(run: Path, monkeypatch) -> None:
     """The sweep's bookkeeping, with plays that fall below a servo stiffness of 270 N m/rad
     for seed 0 and 250 for seed 1 (the physics is tested above)."""
-    calls = []
 
-    def fake(jobs, workers):
-        rows = []
-        for path, overrides, _ in jobs:
-            seed = int(path.parent.name[5:])
-            kp = float(next(o for o in overrides if o.startswith("world.pd_kp="))[12:])
-            calls.append((seed, kp))
-            rows.append({"seed": seed, "stands": kp >= (270.0, 250.0)[seed], "momentum": kp})
-        return rows
+    def fake(paths, overrides, config_path=None):
+        kp = float(next(o for o in overrides if o.startswith("world.pd_kp="))[12:])
+        seeds = [int(p.parent.name[5:]) for p in paths]
+        return [{"seed": s, "stands": kp >= (270.0, 250.0)[s], "momentum": kp} for s in seeds]
 
-    monkeypatch.setattr(held_out, "play_all", fake)
+    monkeypatch.setattr(robustness, "play_rows", fake)
     paths = [run / "seed_0" / "checkpoint.npz", run / "seed_1" / "checkpoint.npz"]
-    out = held_out.play_sweep(run, paths, [], 4, parameters=["servo_stiffness"])
+    out = held_out.play_sweep(run, paths, [], 4, parameters=["servo_stiffness"], workers=1)
     low = out["parameters"]["servo_stiffness"]["low"]
     values = [p["value"] for p in low["points"]]
     assert values == pytest.approx([0.8 ** (j / 4) for j in (1, 2, 3, 4)])
@@ -116,3 +113,13 @@ def test_bad_counts_and_unknown_parameters_are_refused(run: Path, capsys) -> Non
     with pytest.raises(SimConfigError, match="floor_friction"):
         held_out.play_sweep(run, [run / "seed_0" / "checkpoint.npz"], [], 1, parameters=["mu"])
     assert set(PARAMETERS) >= {"servo_stiffness", "floor_friction", "ball_gap"}
+
+
+def test_seeds_sharing_one_world_play_as_each_alone(run: Path) -> None:
+    """play_rows builds one PunchEnv for the seeds of a run: each play equals a fresh one."""
+    paths = [run / "seed_0" / "checkpoint.npz", run / "seed_1" / "checkpoint.npz"]
+    overrides = [o for o in SHORT if "=" in o] + ["task.recovery_time=0.2"]
+    together = robustness.play_rows(paths, overrides)
+    alone = [robustness.play_row(p, overrides) for p in paths]
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rows]  # noqa: E731
+    assert strip(together) == strip(alone) and together[0]["momentum"] != together[1]["momentum"]
