@@ -11,9 +11,10 @@ training episodes per seed, the final deterministic policies' ratio to the hold 
 ``summary.json``'s ``episodes_to_ratio``, recomputed from ``seed_N/evals.csv``), the share of
 training episodes that fell or jumped, the largest heel tilt of the final policies, the wall
 time, and, if the run folder has a ``robustness/`` folder (``python -m hoapcom.robustness``),
-how many of those perturbed plays stood. Writes ``OUT_DIR/comparison.md`` (the table),
-``OUT_DIR/comparison.json`` (every number in it) and ``OUT_DIR/learning_curves.{png,pdf}``
-(one panel per run, episodes on x; a 300-dpi PNG and a PDF).
+how many of those perturbed plays stood, and of the held-out worlds (``--test-worlds``: the
+plays standing and the mean momentum over the hold baseline). Writes ``OUT_DIR/comparison.md``
+(the table), ``OUT_DIR/comparison.json`` (every number in it) and
+``OUT_DIR/learning_curves.{png,pdf}`` (one panel per run, episodes on x; a 300-dpi PNG and a PDF).
 """
 
 from __future__ import annotations
@@ -79,6 +80,7 @@ def run_row(run: Path) -> dict[str, Any]:
             "episode_per_seed": {str(s): (per.get(str(s)) or {}).get("episode") for s in seeds},
             "foot_tilt_max_deg": max((k["foot_tilt_max_deg"] for k in kept), default=None),
             "robustness": _robustness(run, "best"),
+            "held_out": _held_out(run, "best"),
         }
     return {
         "run": str(run),
@@ -105,6 +107,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "final_foot_tilt_max_deg": max(t for t in tilts if t is not None),
         "wall_seconds": _wall(summary, learner.episodic),
         "robustness": rob,
+        "held_out": _held_out(run, "checkpoint"),
         "best_standing_play": best_row,
     }
 
@@ -168,6 +171,23 @@ def _robustness(run: Path, policy: str) -> dict[str, Any] | None:
     }
 
 
+def _held_out(run: Path, policy: str) -> dict[str, Any] | None:
+    """The held-out worlds' summary of one policy file (``RUN/robustness/held_out/POLICY.json``)."""
+    path = run / "robustness" / "held_out" / f"{policy}.json"
+    if not path.is_file():
+        return None
+    s = json.loads(path.read_text())
+    keys = ("worlds", "test_seed", "plays", "standing", "ratio_mean", "ratio_p10", "ratio_min")
+    return {k: s.get(k) for k in keys}
+
+
+def _fmt_held(h: dict[str, Any] | None) -> str:
+    if h is None:
+        return "n/a"
+    ratio = "" if h["ratio_mean"] is None else f", {h['ratio_mean']:.2f}x"
+    return f"{h['standing']}/{h['plays']}{ratio}"
+
+
 def _fmt_eps(d: dict[str, int | None]) -> str:
     vals = list(d.values())
     if all(v is None for v in vals):
@@ -196,7 +216,8 @@ def table(rows: list[dict[str, Any]]) -> str:
     head = (
         "| policy | basis | episodes / seed | ratio, mean +- std | standing | "
         "episodes to 2.0x | episodes to 2.3x | training falls | largest heel tilt | wall time | "
-        "plays standing, nominal + 5 perturbed |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "plays standing, nominal + 5 perturbed | held-out worlds: standing, mean ratio |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     kinds = [r["learner"] for r in rows]
@@ -214,7 +235,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             f"{_fmt_eps(r['episodes_to_ratio']['2.3'])} | "
             f"{falls} | "
             f"{r['final_foot_tilt_max_deg']:.2f} deg | {_hours(r['wall_seconds'])} | "
-            f"{robust} |"
+            f"{robust} | {_fmt_held(r.get('held_out'))} |"
         )
         b = r.get("best_standing_play")
         if b is not None:
@@ -225,7 +246,7 @@ def table(rows: list[dict[str, Any]]) -> str:
                 f"| {name}, best standing play | {r['basis']} | "
                 f"{r['episodes_per_seed']} | {b['ratio_mean']:.2f}x +- {b['ratio_std']:.2f} | "
                 f"{b['standing']}/{len(r['seeds'])} | | | {falls} | {tilt} | "
-                f"{_hours(r['wall_seconds'])} | {brobust} |"
+                f"{_hours(r['wall_seconds'])} | {brobust} | {_fmt_held(b.get('held_out'))} |"
             )
     return head + "\n".join(lines) + "\n"
 

@@ -359,6 +359,9 @@ def test_compare_gives_the_final_and_the_best_standing_play_a_row(
     text = "\n".join(json.dumps(x) for x in lines) + "\n"
     (run / "robustness" / "nominal_checkpoint.jsonl").write_text(text)
     (run / "robustness" / "nominal_best.jsonl").write_text(text.replace("false", "true"))
+    (run / "robustness" / "held_out").mkdir()
+    held = {"worlds": 2, "test_seed": 7, "plays": 4, "standing": 3, "ratio_mean": 2.2}
+    (run / "robustness" / "held_out" / "checkpoint.json").write_text(json.dumps(held))
     row = compare.run_row(run)
     summary = json.loads((run / "summary.json").read_text())
     assert row["ratio_mean"] == pytest.approx(summary["ratio"])
@@ -371,6 +374,7 @@ def test_compare_gives_the_final_and_the_best_standing_play_a_row(
     table = compare.table([row])
     final_line, best_line = table.splitlines()[2:4]
     assert final_line.startswith(f"| {_kind(run)}, final policy |") and "| 1/2 |" in final_line
+    assert final_line.endswith("| 3/4, 2.20x |") and best_line.endswith("| n/a |")
     assert best_line.startswith(f"| {_kind(run)}, best standing play |")
     assert f"{best['ratio']:.2f}x" in best_line and "| 2/2 |" in best_line
 
