@@ -1,9 +1,10 @@
 """The configuration reference: every field of a run configuration as a Markdown page.
 
 :func:`configuration_markdown` walks :class:`hoapcom.app.config.RunConfig` and its sections
-(``[run]``, ``[learner]``, ``[world]``, ``[task]``, ``[balance]`` and the balance controller's
-nested tables) with :func:`hoapcom.configs.field_docs`, so the page lists each field's type,
-unit, default, allowed range and meaning exactly as the dataclasses declare them.
+(``[run]``, ``[learner]``, ``[world]``, ``[task]``, ``[balance]``, ``[uncertainty]`` and the
+balance controller's nested tables) with :func:`hoapcom.configs.field_docs`, so the page lists
+each field's type, unit, default, allowed range and meaning exactly as the dataclasses declare
+them.
 :func:`cli_markdown` collects the ``--help`` of every command. ``tools/make_config_reference.py``
 writes them to ``docs/configuration.md``; a test checks that
 the committed page is current.

@@ -151,10 +151,11 @@ def add_config_arguments(
 
 #: the presets a new run can start from (hoapcom/app/presets/NAME.toml), with their --help line
 PRESETS = {
-    "cmaes": "separable CMA-ES from zero, 1008 episodes then a local restart around the best "
-    "standing play for 320 (1328 x 5 seeds), the stand after the episode and a heel lift "
+    "cmaes": "separable CMA-ES from zero, 480 episodes then a local restart around the best "
+    "standing play for 320 (800 x 5 seeds), the stand after the episode and a heel lift "
     "counted as falls",
-    "pgpe": "PGPE with the same rule and basis, 1000 episodes (the global search's budget)",
+    "pgpe": "PGPE with the earlier default's rule, basis and world, 1000 episodes (that "
+    "default's global-search budget)",
     "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
     "seeds, the paper's episode rule)",
 }

@@ -99,7 +99,7 @@ def _parser() -> argparse.ArgumentParser:
         + f" (default: {DEFAULT_PRESET})",
     )
     add_config_arguments(
-        p, "TOML file: [run] [learner] [world] [task] [balance]", "learner.eta=0.1"
+        p, "TOML file: [run] [learner] [world] [task] [balance] [uncertainty]", "learner.eta=0.1"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
