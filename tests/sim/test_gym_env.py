@@ -136,3 +136,37 @@ def test_normalised_actions_are_scaled_to_the_bound() -> None:
     finally:
         a.close()
         b.close()
+
+
+def test_async_vector_envs_step_as_single_envs_bit_for_bit() -> None:
+    """gymnasium.make_vec(..., vectorization_mode="async"): each sub-env is a process with its
+    own PyBullet client; two of them, stepped together to an episode's end, give what two single
+    envs give."""
+    register()
+    kw = {
+        "task": TaskConfig(episode_length=1.6, punch_start=1.0, reward_time_offset=0.5),
+        "normalize_actions": True,
+    }
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, size=(22, 2, 1))
+    venv = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async", **kw)
+    try:
+        obs, _ = venv.reset(seed=[3, 4])
+        vec = [(obs.copy(), np.zeros(2), np.zeros(2, dtype=bool))]
+        for a in actions:
+            o, r, term, trunc, _ = venv.step(a)
+            vec.append((o.copy(), r.copy(), term.copy()))
+            assert not trunc.any()
+    finally:
+        venv.close()
+    for i in range(2):
+        e = gym.make(ENV_ID, **kw)
+        try:
+            o, _ = e.reset(seed=3 + i)
+            assert np.array_equal(vec[0][0][i], o)
+            for k, a in enumerate(actions, start=1):
+                o, r, term, _, _ = e.step(a[i])
+                assert np.array_equal(vec[k][0][i], o) and vec[k][1][i] == r, (i, k)
+                assert vec[k][2][i] == term
+        finally:
+            e.close()
+    assert vec[-1][2].all() and not vec[-2][2].any()  # both end at 1.6 s, on the 22nd step
