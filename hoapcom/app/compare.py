@@ -14,7 +14,9 @@ time, and, if the run folder has a ``robustness/`` folder (``python -m hoapcom.r
 how many of those perturbed plays stood, and of the held-out worlds (``--test-worlds``: the
 plays standing and the mean momentum over the hold baseline). Writes ``OUT_DIR/comparison.md``
 (the table), ``OUT_DIR/comparison.json`` (every number in it) and
-``OUT_DIR/learning_curves.{png,pdf}`` (one panel per run, episodes on x; a 300-dpi PNG and a PDF).
+``OUT_DIR/learning_curves.{png,pdf}`` (one panel per run, episodes on x; a 300-dpi PNG and a PDF)
+and, where held-out worlds were played, ``OUT_DIR/tradeoff.{png,pdf}`` (momentum against
+standing).
 """
 
 from __future__ import annotations
@@ -319,6 +321,45 @@ def plot_curves(
     return written
 
 
+def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
+    """Momentum against standing: each policy with held-out worlds played, its nominal ratio
+    (filled) and its mean ratio over those worlds (hollow) against the share of them it stood
+    on. Returns the PNG (300 dpi) and the PDF, or nothing if no policy has held-out plays."""
+    points = []
+    kinds = [r["learner"] for r in rows]
+    for r in rows:
+        name = _name(r, kinds.count(r["learner"]) > 1)
+        b = r.get("best_standing_play") or {}
+        for what, h, ratio in (("final", r.get("held_out"), r["ratio_mean"]),
+                               ("best play", b.get("held_out"), b.get("ratio_mean"))):  # fmt: skip
+            if h is not None and ratio is not None:
+                points.append((f"{name}, {what}", 100.0 * h["standing"] / h["plays"], ratio, h))
+    if not points:
+        return []
+    from hoapcom.app.figures import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for i, (label, share, ratio, h) in enumerate(points):
+        c = f"C{i}"
+        ax.plot([share], [ratio], "o", color=c, ms=7, label=label)
+        if h.get("ratio_mean") is not None:
+            ax.plot([share, share], [ratio, h["ratio_mean"]], color=c, lw=1.0)
+            ax.plot([share], [h["ratio_mean"]], "o", mfc="none", color=c, ms=7)
+    ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
+    worlds = points[0][3]["worlds"]
+    ax.set_xlabel(f"plays standing on the {worlds} held-out worlds [%]")
+    ax.set_ylabel("ball momentum / hold baseline [-]")
+    ax.set_title("filled: the nominal world; hollow: the mean over the held-out worlds", fontsize=9)
+    ax.set_xlim(-3, 103)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    written = list(save_figure(fig, path_stem))
+    plt.close(fig)
+    return written
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: 0 ok, 2 bad input."""
     p = argparse.ArgumentParser(
@@ -339,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
     (args.out / "comparison.md").write_text(table(rows))
     plot_curves(args.runs, rows, args.out / "learning_curves")
+    plot_tradeoff(rows, args.out / "tradeoff")
     print(table(rows))
     return 0
 

@@ -189,3 +189,24 @@ def test_comparison_figure_of_a_four_episode_run(tmp_path: Path, saved: list[Any
     assert all(_is_integer(ax.xaxis) for ax in fig.axes)
     assert "[-]" in fig.axes[0].get_ylabel()
     assert not math.isnan(fig.axes[0].get_lines()[0].get_ydata()[0])
+
+
+def test_tradeoff_figure_places_each_policy_at_its_held_out_share(
+    tmp_path: Path, saved: list[Any]
+) -> None:
+    held = {"worlds": 50, "plays": 250, "standing": 200, "ratio_mean": 2.1}
+    rows = [
+        {"learner": "cmaes", "seeds": [0, 1], "ratio_mean": 2.48, "held_out": held,
+         "best_standing_play": {"ratio_mean": 2.5, "held_out": None}},
+        {"learner": "pgpe", "seeds": [0, 1], "ratio_mean": 1.83, "held_out": None},
+    ]  # fmt: skip
+    assert compare.plot_tradeoff([rows[1]], tmp_path / "none") == []  # nothing played
+    written = compare.plot_tradeoff(rows, tmp_path / "out" / "tradeoff")
+    assert [p.name for p in written] == ["tradeoff.png", "tradeoff.pdf"]
+    fig = saved[0]
+    _assert_paper_ready(fig, written[0])
+    (ax,) = fig.axes
+    nominal, link, mean = ax.get_lines()[:3]
+    assert list(nominal.get_xdata()) == [80.0] and list(nominal.get_ydata()) == [2.48]
+    assert list(link.get_ydata()) == [2.48, 2.1] and list(mean.get_ydata()) == [2.1]
+    assert "cmaes, final" in _texts(fig) and "50 held-out worlds" in ax.get_xlabel()
