@@ -23,7 +23,9 @@ ball_gap                  0 - 1.5 mm    where the ball stands: placed by hand wi
 A draw is a :class:`WorldDraw`: the parameter point and the :class:`WorldConfig` it gives. The
 draws of :func:`draw_worlds` come from a ``numpy.random.Generator`` the caller seeds; the test set
 of ``python -m hoapcom.robustness --test-worlds`` seeds it from :data:`TEST_SEED` on a stream
-(:data:`TEST_STREAM`) that nothing else uses.
+(:data:`TEST_STREAM`) that nothing else uses; a robust training run (``worlds = K > 0``) draws
+each generation's K worlds from :func:`training_generator` (the run's seed and the generation,
+on a stream of its own).
 """
 
 from __future__ import annotations
@@ -44,12 +46,14 @@ __all__ = [
     "PARAMETERS",
     "TEST_SEED",
     "TEST_STREAM",
+    "TRAIN_STREAM",
     "UncertaintyConfig",
     "WorldDraw",
     "apply_point",
     "draw_worlds",
     "sweep_points",
     "held_out_generator",
+    "training_generator",
 ]
 
 #: parameter -> (kind, the WorldConfig field it sets); "factor" multiplies, "value" replaces
@@ -67,6 +71,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
 #: the held-out test set's seed and stream: ``SeedSequence(TEST_SEED, spawn_key=(TEST_STREAM,))``
 TEST_SEED = 2007
 TEST_STREAM = 0x7E57
+#: the training worlds' stream: ``SeedSequence(run seed, spawn_key=(TRAIN_STREAM, generation))``
+TRAIN_STREAM = 0x7A41
 
 
 def _range(
@@ -80,7 +86,8 @@ def _range(
 @dataclass(frozen=True)
 class UncertaintyConfig(Config):
     """Ranges ``[low, high]`` of the world's parameters: factors on the world's value (drawn
-    log-uniformly) or values (drawn uniformly); ``[1, 1]`` or ``[v, v]`` fixes one."""
+    log-uniformly) or values (drawn uniformly); ``[1, 1]`` or ``[v, v]`` fixes one. With
+    ``worlds = K > 0`` an episodic learner scores each candidate on K worlds drawn from them."""
 
     _error: ClassVar[type[Exception]] = SimConfigError
 
@@ -108,6 +115,29 @@ class UncertaintyConfig(Config):
     )
     ball_gap: tuple[float, ...] = _range(
         (0.0, 0.0015), "fist tip to ball surface at t = 0", "m", ge=0.0, le=0.05
+    )
+    # -- a robust objective for the episodic learners ----------------------------------------
+    worlds: int = setting(
+        0,
+        ge=0,
+        le=64,
+        doc="K: each candidate is played on K worlds drawn from the ranges, the same K for every "
+        "candidate of a generation, redrawn every generation; 0 = the nominal world only",
+    )
+    aggregate: str = setting(
+        "mean",
+        choices=("mean", "min", "cvar"),
+        doc="a candidate's score over its K worlds: the mean return, the worst, or the mean of "
+        "the worst cvar_fraction of them",
+    )
+    cvar_fraction: float = setting(
+        0.25, gt=0.0, le=1.0, doc="cvar: the share of the K worlds averaged (ceil(share K))"
+    )
+    from_episodes: int = setting(
+        0,
+        ge=0,
+        doc="the robust objective from this many training episodes on (e.g. the restart's: a "
+        "nominal global search with a robust local phase); 0 = from the start",
     )
 
     def _validate(self) -> None:
@@ -199,6 +229,15 @@ def draw_worlds(
         point = config.sample(rng)
         out.append(WorldDraw(i, point, apply_point(world, point)))
     return out
+
+
+def training_generator(seed: int, generation: int) -> np.random.Generator:
+    """The generator of one generation's training worlds (``[uncertainty] worlds > 0``): a
+    function of the run's seed and the generation alone, so a resumed run draws the same worlds,
+    on a stream (:data:`TRAIN_STREAM`) apart from the held-out test set's."""
+    return np.random.default_rng(
+        np.random.SeedSequence(int(seed), spawn_key=(TRAIN_STREAM, int(generation)))
+    )
 
 
 def held_out_generator(seed: int = TEST_SEED) -> np.random.Generator:

@@ -6,8 +6,9 @@ state scaling) and the nested configurations of the learner
 (:class:`hoapcom.sim.config.WorldConfig`, :class:`hoapcom.sim.config.TaskConfig`) and the
 balance controller (:class:`hoapcom.control.balance.BalanceConfig`), and the ranges of the
 world's parameters that the held-out test worlds are drawn from
-(:class:`hoapcom.sim.uncertainty.UncertaintyConfig`; training plays the nominal world). The
-defaults are the paper's; ``hoapcom/app/presets/*.toml`` are the presets a new run starts from.
+(:class:`hoapcom.sim.uncertainty.UncertaintyConfig`, with the robust objective that trains on
+them, :mod:`hoapcom.app.robust`). The defaults are the paper's; ``hoapcom/app/presets/*.toml``
+are the presets a new run starts from.
 
 Sources of a configuration, later ones win:
 
@@ -58,7 +59,7 @@ PAPER_SNAPSHOT_TIMES: tuple[float, ...] = (1.832, 2.868, 3.492, 3.705, 3.858)
 
 SECTIONS = ("run", "learner", "world", "task", "balance", "uncertainty")
 # Fields whose change changes what a seed learns (a resumed run must keep them).
-RESULT_SECTIONS = ("learner", "world", "task", "balance")
+RESULT_SECTIONS = ("learner", "world", "task", "balance", "uncertainty")
 RESULT_RUN_FIELDS = ("state_x_range_m", "init_from", "init_policy")
 # Result fields that act only from a later generation on (CMA-ES's restart): a resume may change
 # them for a seed that has not reached the old or the new restart (checkpoints.check_checkpoint),
@@ -161,7 +162,8 @@ class RunConfig(Config):
     balance: BalanceConfig = setting(default_factory=BalanceConfig, doc="the balance controller")
     uncertainty: UncertaintyConfig = setting(
         default_factory=UncertaintyConfig,
-        doc="ranges of the world's parameters: the held-out test worlds of hoapcom.robustness",
+        doc="ranges of the world's parameters (the held-out test worlds of hoapcom.robustness) "
+        "and the robust objective that trains on worlds drawn from them",
     )
 
     def _validate(self) -> None:
@@ -184,6 +186,18 @@ class RunConfig(Config):
                 self.eval_every,
                 f"0 with learner.kind = {self.learner.kind!r}: an episodic learner plays its mean "
                 "policy every generation already (seed_N/evals.csv)",
+            )
+        if self.uncertainty.worlds and not self.learner.episodic:
+            raise RunConfigError(
+                f"uncertainty.worlds = {self.uncertainty.worlds} needs an episodic learner "
+                f"(learner.kind = cmaes or pgpe), not {self.learner.kind!r}; set it to 0",
+                field="uncertainty.worlds",
+            )
+        if self.uncertainty.worlds and self.learner.tilt_constraint_deg:
+            raise RunConfigError(
+                "uncertainty.worlds > 0 and learner.tilt_constraint_deg > 0 together are not "
+                "supported: the heel rule is judged in every world; set one of them to 0",
+                field="uncertainty.worlds",
             )
         if self.balance.redundancy is not None:
             raise RunConfigError(
@@ -288,6 +302,13 @@ class RunConfig(Config):
                 rule.append(
                     f"restart around the best standing play after {c.restart_episodes} episodes "
                     f"(step x {c.restart_sigma_factor:g})"
+                )
+            u = self.uncertainty
+            if u.worlds:
+                rule.append(
+                    f"each candidate on {u.worlds} drawn worlds ({u.aggregate}"
+                    + (f" of the worst {u.cvar_fraction:g}" if u.aggregate == "cvar" else "")
+                    + (f") from episode {u.from_episodes}" if u.from_episodes else ")")
                 )
             if c.tilt_constraint_deg:
                 rule.append(

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.app import robust
 from hoapcom.app.checkpoints import (
     check_checkpoint,
     check_missing_checkpoint,
@@ -46,7 +47,7 @@ from hoapcom.app.checkpoints import (
     write_seed_checkpoint,
 )
 from hoapcom.app.config import RunConfig
-from hoapcom.app.rollouts import InProcessExecutor, Play, RolloutExecutor
+from hoapcom.app.rollouts import Entry, InProcessExecutor, Play, RolloutExecutor
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
@@ -231,8 +232,9 @@ def _final_eval(
 
 
 #: a seed's training as a generator: yields a generation's weight vectors (the mean first,
-#: then the candidates), is sent their plays in the same order
-SeedSteps = Generator[list[np.ndarray], list[Play], None]
+#: then the candidates, each in every world of a robust generation), is sent their plays in the
+#: same order
+SeedSteps = Generator[list[Entry], list[Play], None]
 
 
 def seed_generations(
@@ -260,8 +262,10 @@ def seed_generations(
     with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
         learner, rows, evals, wall, best = _load(out, config, seed)
         log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
+        worlds_path = sdir / "worlds.csv"
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
+        robust.keep_rows(worlds_path, learner.episodes)
         report(("start", seed, learner.episodes))
         restart_at = config.learner.restart_generation
         while learner.generation < config.generations:
@@ -275,10 +279,21 @@ def seed_generations(
                 learner.restart(np.array(around), config.learner.restart_sigma_factor)
             candidates = learner.ask()
             e0 = learner.episodes
-            plays_theta = [np.array(learner.theta), *candidates]
-            plays = yield plays_theta
-            if len(plays) != len(plays_theta):  # pragma: no cover - a driver bug
-                raise RuntimeError(f"seed {seed}: {len(plays)} plays for {len(plays_theta)}")
+            mean_theta = np.array(learner.theta)
+            draws = (
+                robust.generation_worlds(config, seed, learner.generation)
+                if robust.active(config, e0)
+                else []
+            )
+            batch: list[Entry] = [mean_theta, *(robust.entries(candidates, draws) or candidates)]
+            plays = yield batch
+            if len(plays) != len(batch):  # pragma: no cover - a driver bug
+                raise RuntimeError(f"seed {seed}: {len(plays)} plays for {len(batch)}")
+            played = plays
+            if draws:  # the candidates' scores over their worlds; the mean's nominal play
+                scored, world_rows = robust.score(config, seed, e0, plays[1:], draws)
+                robust.append_rows(worlds_path, world_rows)
+                plays = [plays[0], *scored]  # type: ignore[list-item]
             returns = [p.episode_return for p in plays]
             if learner.constrained:
                 limit = config.learner.tilt_constraint_deg
@@ -293,12 +308,12 @@ def seed_generations(
                 for i, p in enumerate(cand)
             ]
             new_eval = _eval_row(seed, e0, mean)
-            best = _better(best, plays_theta[0], new_eval, "mean")
-            for i, p in enumerate(cand):
+            best = _better(best, mean_theta, new_eval, "mean")
+            for i, p in enumerate(cand if not draws else []):  # a robust score is not one play
                 best = _better(best, candidates[i], _eval_row(seed, e0 + i, p), "candidate")
             rows += new_rows
             evals.append(new_eval)
-            wall += sum(p.wall_seconds for p in plays) / max(1, workers)
+            wall += sum(p.wall_seconds for p in played) / max(1, workers)
             payload = seed_payload(
                 config,
                 seed,

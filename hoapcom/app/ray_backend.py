@@ -38,11 +38,17 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hoapcom.app.config import RunConfig
 from hoapcom.app.jobs import Job, Report, SeedFailure, run_job
-from hoapcom.app.rollouts import BatchExecutor, BatchResult, EnvFactory, Play, _Player
+from hoapcom.app.rollouts import (
+    BatchExecutor,
+    BatchResult,
+    Entry,
+    EnvFactory,
+    Play,
+    _Player,
+    as_entry,
+)
 from hoapcom.app.run_folder import EXIT_USAGE, TrainError, seed_dir
 
 __all__ = ["RayBackendError", "RayExecutor", "cluster_cpus", "connect", "import_ray", "run_jobs"]
@@ -163,8 +169,8 @@ class _RolloutActor:
     def __init__(self, config: dict[str, Any], env_factory: EnvFactory | None) -> None:
         self._player = _Player(RunConfig.from_dict(config, where="run config"), env_factory)
 
-    def play(self, theta: np.ndarray) -> Play:
-        return self._player.play(np.asarray(theta, dtype=float))
+    def play(self, entry: Entry) -> Play:
+        return self._player.play(as_entry(entry))
 
 
 class RayExecutor(BatchExecutor):
@@ -203,7 +209,7 @@ class RayExecutor(BatchExecutor):
         self._actors: list[Any] = [self._new_actor(i) for i in range(self.workers)]
         self._idle: deque[int] = deque(range(self.workers))
         self._todo: deque[tuple[int, int]] = deque()  # (ticket, index) not yet started
-        self._thetas: dict[int, list[np.ndarray]] = {}
+        self._thetas: dict[int, list[Entry]] = {}
         self._results: dict[int, list[Play | None]] = {}
         self._tries: dict[tuple[int, int], int] = {}
         self._inflight: dict[Any, tuple[int, int, int]] = {}  # ref -> (slot, ticket, index)
@@ -223,7 +229,7 @@ class RayExecutor(BatchExecutor):
             "a fresh worker"
         )
 
-    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
+    def _enqueue(self, ticket: int, thetas: list[Entry]) -> None:
         if not self._actors:
             raise RuntimeError("submit() after close()")
         self._thetas[ticket] = thetas

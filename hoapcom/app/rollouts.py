@@ -18,6 +18,11 @@ oldest first) and returns its ticket and plays. The plays of all batches share t
 in the order they were submitted, so the seeds of a run keep every core busy
 (:func:`hoapcom.app.jobs.run_episodic`); :meth:`BatchExecutor.play` is one batch, waited for.
 
+A batch entry is a weight vector, played in the run's own world, or an :class:`InWorld` (a
+weight vector and another :class:`~hoapcom.sim.config.WorldConfig`: a robust objective's draw);
+every worker keeps a few such worlds built (:data:`WORLDS_KEPT`), so the plays of one world in a
+row build it once.
+
 This is the seam a distributed backend plugs into: a :class:`BatchExecutor` with ``submit``,
 ``next_batch``, ``workers`` and ``close()`` (:class:`RolloutExecutor`).
 """
@@ -29,7 +34,7 @@ import signal
 import threading
 import time
 from abc import ABC, abstractmethod
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -41,8 +46,31 @@ from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.config import RunConfig
 from hoapcom.app.run_folder import finite_json, plain_values
 from hoapcom.learn import DeterministicPolicy
+from hoapcom.sim.config import WorldConfig
 
 EnvFactory = Callable[[RunConfig], Any]
+
+#: the worlds other than the run's own that a worker keeps built (least recently used goes)
+WORLDS_KEPT = 4
+
+
+@dataclass(frozen=True)
+class InWorld:
+    """A weight vector ``theta`` (n,) to play in ``world`` instead of the run's own world."""
+
+    theta: np.ndarray
+    world: WorldConfig
+
+
+#: a batch entry: a weight vector (the run's world) or a weight vector in another world
+Entry = np.ndarray | InWorld
+
+
+def as_entry(x: Any) -> Entry:
+    """A batch entry as an executor keeps it: a float copy of the weights (and its world)."""
+    if isinstance(x, InWorld):
+        return InWorld(np.array(x.theta, dtype=float), x.world)
+    return np.array(x, dtype=float)
 
 
 def play(
@@ -96,9 +124,9 @@ class RolloutExecutor(Protocol):
 
     workers: int
 
-    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]: ...
+    def play(self, thetas: Sequence[Entry]) -> list[Play]: ...
 
-    def submit(self, thetas: Sequence[np.ndarray]) -> int: ...
+    def submit(self, thetas: Sequence[Entry]) -> int: ...
 
     def next_batch(self) -> tuple[int, BatchResult]: ...
 
@@ -118,11 +146,12 @@ class BatchExecutor(ABC):
         self._tickets = 0
         self._finished: dict[int, BatchResult] = {}  # finished, not yet handed out
 
-    def submit(self, thetas: Sequence[np.ndarray]) -> int:
-        """Queue the batch ``thetas`` (each (n,) m/s); returns its ticket."""
+    def submit(self, thetas: Sequence[Entry]) -> int:
+        """Queue the batch ``thetas`` (each (n,) m/s, or an :class:`InWorld`); returns its
+        ticket."""
         ticket = self._tickets
         self._tickets += 1
-        self._enqueue(ticket, [np.array(t, dtype=float) for t in thetas])
+        self._enqueue(ticket, [as_entry(t) for t in thetas])
         return ticket
 
     def next_batch(self) -> tuple[int, BatchResult]:
@@ -134,7 +163,7 @@ class BatchExecutor(ABC):
         ticket = min(self._finished)
         return ticket, self._finished.pop(ticket)
 
-    def play(self, thetas: Sequence[np.ndarray]) -> list[Play]:
+    def play(self, thetas: Sequence[Entry]) -> list[Play]:
         """Play one batch and wait for it (other batches in flight go on and stay queued)."""
         ticket = self.submit(thetas)
         while ticket not in self._finished:
@@ -146,7 +175,7 @@ class BatchExecutor(ABC):
         return result
 
     @abstractmethod
-    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None: ...
+    def _enqueue(self, ticket: int, thetas: list[Entry]) -> None: ...
 
     @abstractmethod
     def _wait(self) -> tuple[int, BatchResult]: ...
@@ -156,21 +185,43 @@ class BatchExecutor(ABC):
 
 
 class _Player:
-    """One PunchEnv, the run's basis and state scaling: plays weight vectors."""
+    """One PunchEnv, the run's basis and state scaling: plays weight vectors (and, in a few
+    other worlds it keeps built, :class:`InWorld` entries)."""
 
     def __init__(self, config: RunConfig, env_factory: EnvFactory | None = None) -> None:
         self.config = config
-        self.env = env_factory(config) if env_factory is not None else build_env(config)
+        self.env_factory = env_factory
+        self.env = self._build(config)
         self.scaler = make_scaler(config)
+        self.others: OrderedDict[WorldConfig, Any] = OrderedDict()
 
-    def play(self, theta: np.ndarray) -> Play:
+    def _build(self, config: RunConfig) -> Any:
+        return self.env_factory(config) if self.env_factory is not None else build_env(config)
+
+    def _env(self, world: WorldConfig) -> Any:
+        if world == self.config.world:
+            return self.env
+        if world in self.others:
+            self.others.move_to_end(world)
+            return self.others[world]
+        if len(self.others) >= WORLDS_KEPT:
+            self.others.popitem(last=False)[1].close()
+        env = self.others[world] = self._build(self.config.replace(world=world))
+        return env
+
+    def play(self, entry: Entry) -> Play:
         t0 = time.perf_counter()
+        theta, env = entry, self.env
+        if isinstance(entry, InWorld):
+            theta, env = entry.theta, self._env(entry.world)
         policy = LearnedPolicy(DeterministicPolicy(self.config.learner, theta), self.scaler)
-        outcome, trajectory = play(self.env, policy)
+        outcome, trajectory = play(env, policy)
         return Play(finite_json(outcome), trajectory, time.perf_counter() - t0)
 
     def close(self) -> None:
         self.env.close()
+        while self.others:
+            self.others.popitem()[1].close()
 
 
 class InProcessExecutor(BatchExecutor):
@@ -184,9 +235,9 @@ class InProcessExecutor(BatchExecutor):
         self.config = config
         self.env_factory = env_factory
         self._player: _Player | None = None
-        self._queue: deque[tuple[int, list[np.ndarray]]] = deque()
+        self._queue: deque[tuple[int, list[Entry]]] = deque()
 
-    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
+    def _enqueue(self, ticket: int, thetas: list[Entry]) -> None:
         self._queue.append((ticket, thetas))
 
     def _wait(self) -> tuple[int, BatchResult]:
@@ -225,9 +276,9 @@ def _init_worker(config: dict[str, Any], env_factory: EnvFactory | None, parent:
     _WORKER = _Player(RunConfig.from_dict(config, where="run config"), env_factory)
 
 
-def _play_in_worker(theta: np.ndarray) -> Play:
+def _play_in_worker(entry: Entry) -> Play:
     assert _WORKER is not None, "the worker's initializer did not run"
-    return _WORKER.play(theta)
+    return _WORKER.play(entry)
 
 
 class ProcessExecutor(BatchExecutor):
@@ -255,7 +306,7 @@ class ProcessExecutor(BatchExecutor):
         )
         self._batches: dict[int, list[Future]] = {}
 
-    def _enqueue(self, ticket: int, thetas: list[np.ndarray]) -> None:
+    def _enqueue(self, ticket: int, thetas: list[Entry]) -> None:
         if self._pool is None:
             raise RuntimeError("submit() after close()")
         self._batches[ticket] = [self._pool.submit(_play_in_worker, t) for t in thetas]

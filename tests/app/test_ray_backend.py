@@ -227,3 +227,22 @@ def test_batches_in_flight_on_ray_come_back_whole_and_in_order(cluster: Any) -> 
     for t, want in zip(tickets, solo, strict=True):
         assert outcomes(got[t]) == outcomes(want)
         assert [p.trajectory for p in got[t]] == [p.trajectory for p in want]
+
+
+def test_a_robust_run_on_ray_gives_the_local_bits(cluster: Any, tmp_path: Path) -> None:
+    """Every candidate on K drawn worlds: Ray's actors build the worlds as the local pool does."""
+    from .test_robust import _config as robust_config
+    from .test_robust import world_toy
+
+    config = robust_config().replace(seeds=(0,))
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    for out, backend, workers in ((local, "local", 1), (remote, "ray", 2)):
+        train.run_training(
+            config, out, progress=False, workers=workers, figures=False, backend=backend,
+            env_factory=world_toy,
+        )  # fmt: skip
+    a = load_checkpoint(local / "seed_0" / "checkpoint.npz")["learner"]
+    b = load_checkpoint(remote / "seed_0" / "checkpoint.npz")["learner"]
+    assert a["theta"].tobytes() == b["theta"].tobytes()
+    worlds = (local / "seed_0" / "worlds.csv").read_text()
+    assert (remote / "seed_0" / "worlds.csv").read_text() == worlds
