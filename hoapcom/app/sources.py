@@ -156,6 +156,9 @@ PRESETS = {
     "counted as falls",
     "pgpe": "PGPE with the earlier default's rule, basis and world, 1000 episodes (that "
     "default's global-search budget)",
+    "robust": "the default with a robust local phase: from the restart on, every candidate on 3 "
+    "worlds drawn from the [uncertainty] ranges, scored by its mean return (about 1.75x the "
+    "default's plays)",
     "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
     "seeds, the paper's episode rule)",
 }

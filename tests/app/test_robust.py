@@ -178,6 +178,13 @@ def test_from_episodes_keeps_the_first_generations_nominal(tmp_path: Path) -> No
     _run(_config(f"uncertainty.from_episodes={POP}", "run.seeds=[0]"), out)
     episodes = {int(w["episode"]) for w in _rows(out / "seed_0" / "worlds.csv")}
     assert episodes == set(range(POP, POP * GENS))
+    nominal = tmp_path / "nominal"
+    _run(_config("uncertainty.worlds=0", "run.seeds=[0]"), nominal)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rows]  # noqa: E731
+    late, nom = (strip(_rows(o / "seed_0" / "metrics.csv")) for o in (out, nominal))
+    assert (
+        late[:POP] == nom[:POP] and late[POP:] != nom[POP:]
+    )  # the nominal generation, bit for bit
     assert "each candidate on 3 drawn worlds (cvar of the worst 0.5) from episode 4" in (
         _config(f"uncertainty.from_episodes={POP}").describe()
     )

@@ -330,6 +330,11 @@ def test_presets() -> None:
     assert differ == {"kind", "cmaes_covariance", "restart_episodes", "t_support"}
     assert cma.learner.t_support == 2.0
     assert not cma.init_from and "init_from" not in cma.to_dict()["run"]
+    # the robust preset: the default, with every local-phase candidate on 3 drawn worlds
+    rob = preset_config("robust")
+    assert rob.replace(uncertainty=cma.uncertainty) == cma
+    u = rob.uncertainty
+    assert (u.worlds, u.aggregate, u.from_episodes) == (3, "mean", cma.learner.restart_episodes)
 
 
 def test_the_cli_names_the_presets_and_refuses_one_on_resume(
@@ -338,7 +343,7 @@ def test_the_cli_names_the_presets_and_refuses_one_on_resume(
     with pytest.raises(SystemExit):
         train_cli.main(["--help"])
     out = capsys.readouterr().out
-    for name in ("cmaes", "pgpe", "paper"):
+    for name in ("cmaes", "pgpe", "robust", "paper"):
         assert name in out
     assert "(default: cmaes)" in " ".join(out.split())
     code = train_cli.main(["--resume", str(tmp_path), "--preset", "paper"])
