@@ -71,10 +71,11 @@ def test_the_hold_baseline_replays_bit_for_bit(env_of) -> None:
         "paper",  # the full model, the per-step actor-critic
         "pgpe",  # the full model, a window basis played from the start
         "repro",  # the merged model, a compact basis played from the shared start
+        "repro_fresh",  # the same default on the fresh seeds (5-9)
     ],
 )
 def test_a_committed_learned_policy_replays_bit_for_bit(env_of, run: str) -> None:
-    folder = REPO / "docs" / "results" / run / "seed_0"
+    folder = sorted((REPO / "docs" / "results" / run).glob("seed_*"))[0]
     ck = read_seed_checkpoint(folder / "checkpoint.npz")
     recorded = json.loads((folder / "final_eval.json").read_text())
     outcome, trajectory = play(
