@@ -46,6 +46,7 @@ nav:
   - Results: results.md
   - Use it:
       - Command line: cli.md
+      - Look at a play: viewing.md
       - Configuration: configuration.md
       - Kinematics on your robot: robot.md
       - Examples: examples.md

@@ -15,6 +15,9 @@ the controller and the episode's own records there, and restores the snapshot fo
 episode; :func:`run_episode` uses it whenever it can. Where it cannot be exact (a
 ``disturbance`` hook, a warm-started QP solver, a start that ends the episode), the episode is
 played from the start, with the same numbers, and a :class:`SharedStartWarning` says so once.
+
+Longer than 400 lines: the tick, the monitoring, the shared start, the stand after the episode
+and the recorders' feed are one state machine over the same world, controller and outcome.
 """
 
 from __future__ import annotations
@@ -31,9 +34,10 @@ from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing
 from hoapcom.sim.errors import PolicyError
 from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
+from hoapcom.sim.trace import MonitorRecord, Recorder, TickRecord
 from hoapcom.sim.world import World
 
-from hoapcom.control.balance import BalanceConfig, BalanceController
+from hoapcom.control.balance import BalanceConfig, BalanceController, TickOutput
 from hoapcom.errors import SolverError
 from hoapcom.geometry import PolygonMargin, measured_zmp
 
@@ -77,6 +81,8 @@ class PunchEnv:
         self.monitor_every = int(monitor_every)
         # called before every control tick with (t, world): pushes, perturbations, tests
         self.disturbance = disturbance
+        # read-only observers of every tick (hoapcom.sim.trace.Recorder): traces, video frames
+        self.recorders: tuple[Recorder, ...] = ()
         self._start_snapshot: tuple | None = None
         # zero_until -> (snapshot, transitions, state, solver fallbacks) of the shared start
         self._shared: dict[float, tuple[tuple, list[Transition], np.ndarray, int]] = {}
@@ -109,19 +115,13 @@ class PunchEnv:
         The simulation is deterministic: ``seed`` is accepted for the interface and recorded.
         """
         del seed
-        if self._start_snapshot is None:
-            self._begin()
-            self.outcome = Outcome()
-            self._wall0 = time.perf_counter()
-            n_hold = int(round(self.task.policy_start / self.control_dt))
-            for _ in range(n_hold):
-                self._tick(None)
-                if self.done_reason is not None:
-                    raise RuntimeError(
-                        f"the robot {self.done_reason} while standing still: "
-                        "check the contact and servo parameters"
-                    )
-            self._start_snapshot = self._save()
+        if self._start_snapshot is None:  # the standing start, not shown to recorders
+            recorders, self.recorders = self.recorders, ()
+            try:
+                self._hold_start()
+            finally:
+                self.recorders = recorders
+        assert self._start_snapshot is not None  # _hold_start set it
         self._restore(self._start_snapshot)
         self.outcome = Outcome()
         self.outcome.solver_fallbacks = 0
@@ -131,6 +131,21 @@ class PunchEnv:
         self.done_reason = None
         self.episodes += 1
         return self.state()
+
+    def _hold_start(self) -> None:
+        """Simulate the first ``policy_start`` seconds (the CoM held) once and snapshot there."""
+        self._begin()
+        self.outcome = Outcome()
+        self._wall0 = time.perf_counter()
+        n_hold = int(round(self.task.policy_start / self.control_dt))
+        for _ in range(n_hold):
+            self._tick(None)
+            if self.done_reason is not None:
+                raise RuntimeError(
+                    f"the robot {self.done_reason} while standing still: "
+                    "check the contact and servo parameters"
+                )
+        self._start_snapshot = self._save()
 
     def shared_start_blocker(self) -> str | None:
         """Why :meth:`reset_shared` cannot restore a start exactly here, or None if it can."""
@@ -255,6 +270,8 @@ class PunchEnv:
             self._zmp_last = zmp
             if zmp is not None:
                 out.zmp_margin_min = min(out.zmp_margin_min, self._margin(zmp))
+        if self.recorders:
+            self._record_tick(v_ref_x, step)
         if w.ball_released and not out.hit:
             # the ball rests until something touches it: the first tick it moves is the hit (a
             # stiff contact can begin and end between two ticks, so contacts alone miss it)
@@ -277,9 +294,11 @@ class PunchEnv:
         out.com_x_max = max(out.com_x_max, dx)
         out.com_x_min = min(out.com_x_min, dx)
         tilt_now = 0.0
+        tilts = []
         for k, f in enumerate(self.robot.feet):
             R = kin.rotation(f)
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R[2, 2])))))
+            tilts.append(tilt)
             tilt_now = max(tilt_now, tilt)
             slip = float(np.linalg.norm(kin.position(f)[:2] - self.feet0[k]))
             out.foot_slip_max_m = max(out.foot_slip_max_m, slip)
@@ -294,6 +313,35 @@ class PunchEnv:
             self.done_reason = "fell"
         speed = float(np.linalg.norm(s.ball_velocity))
         out.ball_speed_max = max(out.ball_speed_max, speed)
+        if self.recorders:
+            rec = MonitorRecord(
+                t=self.t,
+                com=com.copy(),
+                com_margin=float(margin),
+                tilt_deg=np.array(tilts),
+                fist=kin.position(self.robot.hand).copy(),
+                ball=np.array(s.ball_position, dtype=float),
+                ball_velocity=np.array(s.ball_velocity, dtype=float),
+                q=np.array(s.q, dtype=float),
+                base_position=np.array(s.base_position, dtype=float),
+                base_quaternion=np.array(s.base_quaternion, dtype=float),
+            )
+            for r in self.recorders:
+                r.on_monitor(self, rec)
+
+    def _record_tick(self, v_ref_x: float | None, step: TickOutput) -> None:
+        """Hand the tick's own numbers to the recorders (they only read them)."""
+        zmp = self._zmp_last
+        rec = TickRecord(
+            t=self.t,
+            v_ref_x=math.nan if v_ref_x is None else float(v_ref_x),
+            com_vel_cmd=np.array(step.com_vel_cmd, dtype=float),
+            p_obj=np.array(step.p_obj, dtype=float),
+            zmp=np.full(2, math.nan) if zmp is None else np.array(zmp[:2], dtype=float),
+            zmp_margin=math.nan if zmp is None else float(self._margin(zmp)),
+        )
+        for r in self.recorders:
+            r.on_tick(self, rec)
 
     # ------------------------------------------------------------------------------------------
     def step(self, action: float | None) -> tuple[np.ndarray, float, bool, dict]:
@@ -373,11 +421,14 @@ def run_episode(
 
     A policy with a ``zero_until`` [s] (its action exactly 0.0 m/s before that time) starts
     from the env's shared start (:meth:`PunchEnv.reset_shared`) when there is no ``observe``:
-    the same transitions and outcome as played from the start, with less simulation.
+    the same transitions and outcome as played from the start, with less simulation. An env with
+    recorders (``env.recorders``, :mod:`hoapcom.sim.trace`) plays from the start: they see
+    every tick.
     """
     until = float(getattr(policy, "zero_until", -math.inf))
     shared = None
-    if observe is None and until > -math.inf and hasattr(env, "reset_shared"):
+    recorded = bool(getattr(env, "recorders", ()))
+    if observe is None and not recorded and until > -math.inf and hasattr(env, "reset_shared"):
         shared = env.reset_shared(until)
     if shared is None:
         state = env.reset()

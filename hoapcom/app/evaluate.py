@@ -15,6 +15,14 @@ episode's outcome (``momentum`` kg m/s, ``fell``, ``jumped``, ``zmp_margin_min``
 executed trajectory, and prints a readable summary. ``--snapshots`` also writes
 ``OUT/snapshots.png``, the paper's Fig. 6 strip (needs ``hoapcom.sim.render.snapshot_strip``).
 
+Looking at the play (docs/viewing.md): ``--video`` writes ``OUT/video.mp4`` and a small
+``OUT/video.gif`` of the episode and the stand after it (``--versus hold`` puts another policy's
+play on the left of the same frames: ``OUT/versus.mp4``, ``OUT/versus.gif``); ``--html`` writes
+``OUT/replay.html``, a 3D replay that opens offline in a browser; ``--traces`` writes
+``OUT/traces.pdf`` and ``OUT/traces.png``, the CoM, ZMP, margins, velocities, fist, ball and
+sole tilt of the play. These replay the episode with recorders attached and check that it is
+the same episode, bit for bit.
+
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ import numpy as np
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import SeedCheckpoint, read_seed_checkpoint
 from hoapcom.app.config import USER_ERRORS, RunConfig
+from hoapcom.app.looks import LookRequest, look_at_play, policy_label
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     EXIT_CHECKPOINT,
@@ -106,6 +115,43 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also write OUT/snapshots.png: frames at run.snapshot_times (paper Fig. 6)",
     )
+    look = p.add_argument_group("looking at the play (docs/viewing.md)")
+    look.add_argument(
+        "--video",
+        action="store_true",
+        help="write OUT/video.mp4 and OUT/video.gif of the episode and the stand "
+        '(pip install "hoapcom[video]")',
+    )
+    look.add_argument(
+        "--versus",
+        metavar="POLICY",
+        help="with --video: another policy (hold, constant:V, a checkpoint) played in the same "
+        "world on the left of the frames: OUT/versus.mp4 and OUT/versus.gif",
+    )
+    look.add_argument(
+        "--html",
+        action="store_true",
+        help="write OUT/replay.html, a 3D replay that opens offline "
+        '(pip install "hoapcom[viewer]")',
+    )
+    look.add_argument(
+        "--traces",
+        action="store_true",
+        help="write OUT/traces.pdf and OUT/traces.png: CoM, ZMP, margins, velocities, fist, ball, "
+        "sole tilt",
+    )
+    look.add_argument(
+        "--label",
+        help="the policy's name on the frames and the figures (default: the policy, or the run "
+        "folder, seed and checkpoint)",
+    )
+    look.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="frames per second of the video and the replay (default 30; the GIF has every "
+        "third frame)",
+    )
     add_config_arguments(
         p,
         "TOML (or a run's config.json) for the sim / balance settings; with a checkpoint its own "
@@ -171,6 +217,12 @@ def evaluate(
     snapshots: bool = False,
     gui: bool = False,
     overwrite: bool = False,
+    video: bool = False,
+    versus: str | None = None,
+    html: bool = False,
+    traces: bool = False,
+    fps: float = 30.0,
+    label: str | None = None,
 ) -> dict[str, Any]:
     """Run the evaluation and write ``out_dir/summary.json``; returns the summary dict.
 
@@ -181,6 +233,10 @@ def evaluate(
 
     out = Path(out_dir)
     check_out_folder(out, overwrite)
+    if versus is not None and not video:
+        raise EvaluateError("--versus POLICY needs --video: it puts two plays in one video")
+    looks = LookRequest(video=video, versus=versus, html=html, traces=traces, fps=fps)
+    looks.check()
     learner: ActorCritic | DeterministicPolicy | None = None
     ckpt: SeedCheckpoint | None = None
     if _is_policy_spec(policy_spec):
@@ -218,6 +274,19 @@ def evaluate(
         strip = None
         if snapshot_fn is not None:
             strip = snapshot_fn(env, policy, times, out / "snapshots.png")
+        looked = (
+            look_at_play(
+                env,
+                policy,
+                trajectory,
+                out,
+                looks,
+                config,
+                label=label or policy_label(policy_spec, ckpt),
+            )
+            if looks.any()
+            else {}
+        )
     finally:
         env.close()
     summary: dict[str, Any] = {k: outcome.get(k) for k in SUMMARY_KEYS}
@@ -230,6 +299,7 @@ def evaluate(
             "checkpoint_seed": None if ckpt is None else ckpt.seed,
             "checkpoint_episode": None if ckpt is None else ckpt.episode,
             "snapshots": None if strip is None else str(Path(strip).name),
+            **looked,
             "total_wall_seconds": time.perf_counter() - t0,
             "trajectory": trajectory,
             "config": config.to_dict(),
@@ -287,6 +357,12 @@ def main(argv: list[str] | None = None) -> int:
             snapshots=args.snapshots,
             gui=args.gui,
             overwrite=args.overwrite,
+            video=args.video,
+            versus=args.versus,
+            html=args.html,
+            traces=args.traces,
+            fps=args.fps,
+            label=args.label,
         )
     except CheckpointError as exc:
         print(f"hoapcom.evaluate: checkpoint error: {exc}", file=sys.stderr)
@@ -309,4 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {Path(args.out) / 'summary.json'}")
     if summary.get("snapshots"):
         print(f"wrote {Path(args.out) / summary['snapshots']}")
+    for key in ("video", "versus", "replay", "traces"):
+        for name in summary.get(key) or ():
+            print(f"wrote {Path(args.out) / name}")
     return EXIT_OK
