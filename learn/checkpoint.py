@@ -109,6 +109,8 @@ def _decode(obj: Any, arrays: dict[str, np.ndarray]) -> Any:
 def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> Path:
     """Write payload to path atomically (temp file in the same dir, fsync, os.replace), zipped.
 
+    Its own atomic writer, not the run folder's: the learn package does not import the jobs.
+
     Raises DivergenceError (nothing written) if any float array or number is non-finite, and
     CheckpointError if a value cannot be stored without pickle. Returns the path written.
     """

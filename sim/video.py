@@ -201,7 +201,8 @@ def write_gif(
     if scale != 1.0:
         h, w = picked[0].shape[:2]
         size = (max(2, int(round(w * scale))), max(2, int(round(h * scale))))
-        picked = [np.asarray(Image.fromarray(f).resize(size, Image.Resampling.LANCZOS)) for f in picked]
+        lanczos = Image.Resampling.LANCZOS
+        picked = [np.asarray(Image.fromarray(f).resize(size, lanczos)) for f in picked]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     iio.mimwrite(path, picked, format="GIF", duration=1000.0 * every / fps, loop=0)

@@ -264,9 +264,9 @@ def plot_curves(
     run's length), with its deterministic evaluations as markers where the run kept some.
     Returns the PNG (300 dpi) and the PDF.
     """
-    from hoapcom.app.figures import _pyplot
+    from hoapcom.app.plotting import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), sharey=True)
     axes = np.atleast_1d(axes)
     for ax, run, row in zip(axes, runs, rows, strict=True):
@@ -336,9 +336,9 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
                 points.append((f"{name}, {what}", 100.0 * h["standing"] / h["plays"], ratio, h))
     if not points:
         return []
-    from hoapcom.app.figures import _pyplot
+    from hoapcom.app.plotting import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for i, (label, share, ratio, h) in enumerate(points):
         c = f"C{i}"

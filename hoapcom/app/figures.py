@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.app.plotting import pyplot
+
 __all__ = [
     "CONVERGENCE_DEFINITION",
     "PNG_DPI",
@@ -164,15 +166,6 @@ def seed_curves(
 
 
 # ------------------------------------------------------------------------------ plots
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def save_figure(fig: Any, path: str | Path) -> tuple[Path, Path]:
     """Write ``fig`` as ``STEM.png`` (:data:`PNG_DPI`) and ``STEM.pdf``; returns (png, pdf).
 
@@ -228,7 +221,7 @@ def plot_learning_curve(
     lines (None: omitted). The return is the sum of the step rewards ``(t - 2.5 s) |v_ball|``
     [m] (a fall or jump: -5). Writes ``path`` as PNG and PDF; returns the PNG's path.
     """
-    plt = _pyplot()
+    plt = pyplot()
     path = Path(path)
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     _, mom = seed_curves(rows, "momentum")
@@ -298,7 +291,7 @@ def plot_policy_curve(
     final mean's momentum per seed (markers at the end). Returns the PNG's path (and writes
     the PDF).
     """
-    plt = _pyplot()
+    plt = pyplot()
     path = Path(path)
     fig, ax = plt.subplots(figsize=(8, 4.5))
     by_seed: dict[int, list[Mapping[str, Any]]] = {}
@@ -359,7 +352,7 @@ def plot_policy_map(
     """
     from hoapcom.learn import GaussianBasis
 
-    plt = _pyplot()
+    plt = pyplot()
     path = Path(path)
     basis = GaussianBasis.from_config(learner_config)
     box = (learner_config.x_low, learner_config.x_high)
@@ -416,7 +409,7 @@ def plot_trajectory(
     steps are left blank. ``punch_start`` [s], if given, is marked. Returns the PNG's path (and
     writes the PDF).
     """
-    plt = _pyplot()
+    plt = pyplot()
     t = np.asarray(trajectory["t"], dtype=float)
     act = np.array([math.nan if a is None else float(a) for a in trajectory["action"]])
     step = float(np.median(np.diff(t))) if t.size > 1 else 0.05

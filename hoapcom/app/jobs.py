@@ -5,9 +5,8 @@ The actor-critic trains one seed per job, in this process or in spawned worker p
 executor: every seed's generation is in flight together, their plays share the workers, and
 each seed is told its own plays in order (:func:`run_episodic`), so the result is the same
 bits as with the seeds in turn and any number of workers. A failed seed comes back as a
-:class:`SeedFailure` and the others go on; only Ctrl-C stops the run. With ``backend="ray"``
-the same jobs run on a Ray cluster (:mod:`hoapcom.app.ray_backend`): the seeds as Ray tasks,
-the plays on Ray actors.
+:class:`SeedFailure` and the others go on; only Ctrl-C stops the run. Where the workers run is
+a :class:`hoapcom.app.backends.Backend` (this machine, or a Ray cluster with the same bits).
 """
 
 from __future__ import annotations
@@ -20,15 +19,18 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
 from hoapcom.app.episodic_seed import SeedSteps, evaluate_seed, seed_generations, training_config
-from hoapcom.app.rollouts import RolloutExecutor, make_executor, play
+from hoapcom.app.rollouts import RolloutExecutor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
 from hoapcom.learn import CheckpointError, DivergenceError
+
+if TYPE_CHECKING:
+    from hoapcom.app.backends import Backend
 
 Report = Callable[[tuple], None]
 EnvFactory = Callable[[RunConfig], Any]
@@ -168,14 +170,8 @@ def run_in_process(jobs: list[Job], report: Report) -> list[SeedFailure]:
     return failures
 
 
-def run_in_workers(
-    jobs: list[Job], workers: int, report: Report, backend: str = "local"
-) -> list[SeedFailure]:
-    """Run jobs in up to `workers` spawned processes (or Ray tasks); each builds its PunchEnv."""
-    if backend == "ray":
-        from hoapcom.app.ray_backend import run_jobs
-
-        return run_jobs(jobs, workers, report)
+def run_in_workers(jobs: list[Job], workers: int, report: Report) -> list[SeedFailure]:
+    """Run jobs in up to `workers` spawned processes; each builds its PunchEnv."""
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     pending = list(jobs)
@@ -238,17 +234,6 @@ def run_in_workers(
     return failures
 
 
-def backend_executor(
-    config: RunConfig, workers: int, env_factory: EnvFactory | None, backend: str = "local"
-) -> RolloutExecutor:
-    """The rollout executor of a backend: Ray actors (``"ray"``) or the local pool."""
-    if backend == "ray":
-        from hoapcom.app.ray_backend import RayExecutor
-
-        return RayExecutor(config, workers, env_factory)
-    return make_executor(config, workers, env_factory)
-
-
 def run_episodic(
     jobs: list[Job],
     config: RunConfig,
@@ -256,7 +241,7 @@ def run_episodic(
     report: Report,
     env_factory: EnvFactory | None,
     on_generation: Callable[[int, int], None] | None,
-    backend: str = "local",
+    backend: Backend,
     seeds_at_once: int | None = None,
 ) -> list[SeedFailure]:
     """An episodic learner's run: the baseline, then every seed's generations on one executor,
@@ -272,7 +257,7 @@ def run_episodic(
     if not seeds:
         return failures
     # the candidates' rules (a tilt-constrained run plays them without the heel rule)
-    executor = backend_executor(training_config(config), workers, env_factory, backend)
+    executor = backend.executor(training_config(config), workers, env_factory)
     try:
         trained = _train_seeds(seeds, config, executor, report, on_generation, seeds_at_once)
         failures += [f for f in trained.values() if f is not None]

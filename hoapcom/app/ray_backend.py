@@ -46,10 +46,10 @@ from hoapcom.app.rollouts import (
     Entry,
     EnvFactory,
     Play,
-    _Player,
+    Player,
     as_entry,
 )
-from hoapcom.app.run_folder import EXIT_USAGE, TrainError, seed_dir
+from hoapcom.app.run_folder import EXIT_USAGE, TrainError, seed_dir, write_bytes_atomic
 
 __all__ = ["RayBackendError", "RayExecutor", "cluster_cpus", "connect", "import_ray", "run_jobs"]
 
@@ -167,7 +167,7 @@ class _RolloutActor:
     """One Ray actor: one PunchEnv built at start (the local pool's player), plays thetas."""
 
     def __init__(self, config: dict[str, Any], env_factory: EnvFactory | None) -> None:
-        self._player = _Player(RunConfig.from_dict(config, where="run config"), env_factory)
+        self._player = Player(RunConfig.from_dict(config, where="run config"), env_factory)
 
     def play(self, entry: Entry) -> Play:
         return self._player.play(as_entry(entry))
@@ -302,20 +302,6 @@ class RayExecutor(BatchExecutor):
 
 
 # ---------------------------------------------------------------- whole seeds (tasks)
-def _write_bytes_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 class _Mirror:
@@ -353,7 +339,7 @@ def _apply(out: Path, change: tuple[Any, ...]) -> None:
         raise ValueError(f"a job sent a path outside the run folder: {rel}")
     path = out / rel
     if change[0] == "put":
-        _write_bytes_atomic(path, change[2])
+        write_bytes_atomic(path, change[2])
         return
     offset, data = change[2], change[3]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -405,7 +391,7 @@ def _init_from_staged(init: tuple[str, bytes] | None, scratch: Path) -> Iterator
         return
     from hoapcom.app import actor_critic_seed
 
-    _write_bytes_atomic(scratch / "init" / init[0], init[1])
+    write_bytes_atomic(scratch / "init" / init[0], init[1])
     original = actor_critic_seed.read_init_source
 
     def read(config: RunConfig, seed: int) -> Any:
@@ -426,7 +412,7 @@ def _run_remote_job(
         root = Path(tmp) / "run"
         root.mkdir()
         for rel, data in files.items():
-            _write_bytes_atomic(root / rel, data)
+            write_bytes_atomic(root / rel, data)
         mirror = _Mirror(root)
         mirror.changes()  # the driver has these
         buffer: list[tuple[str, Any]] = []

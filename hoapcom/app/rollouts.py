@@ -184,7 +184,7 @@ class BatchExecutor(ABC):
     def close(self) -> None: ...
 
 
-class _Player:
+class Player:
     """One PunchEnv, the run's basis and state scaling: plays weight vectors (and, in a few
     other worlds it keeps built, :class:`InWorld` entries)."""
 
@@ -234,7 +234,7 @@ class InProcessExecutor(BatchExecutor):
         super().__init__()
         self.config = config
         self.env_factory = env_factory
-        self._player: _Player | None = None
+        self._player: Player | None = None
         self._queue: deque[tuple[int, list[Entry]]] = deque()
 
     def _enqueue(self, ticket: int, thetas: list[Entry]) -> None:
@@ -245,7 +245,7 @@ class InProcessExecutor(BatchExecutor):
             raise RuntimeError("next_batch() with no batch in flight")
         ticket, thetas = self._queue.popleft()
         if self._player is None:
-            self._player = _Player(self.config, self.env_factory)
+            self._player = Player(self.config, self.env_factory)
         try:
             return ticket, [self._player.play(t) for t in thetas]
         except Exception as exc:  # the caller's: it raises it where its batch was asked for
@@ -258,7 +258,7 @@ class InProcessExecutor(BatchExecutor):
             self._player = None
 
 
-_WORKER: _Player | None = None
+_WORKER: Player | None = None
 
 
 def _watch_parent(parent: int) -> None:
@@ -273,7 +273,7 @@ def _init_worker(config: dict[str, Any], env_factory: EnvFactory | None, parent:
     global _WORKER
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver coordinates Ctrl-C
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-    _WORKER = _Player(RunConfig.from_dict(config, where="run config"), env_factory)
+    _WORKER = Player(RunConfig.from_dict(config, where="run config"), env_factory)
 
 
 def _play_in_worker(entry: Entry) -> Play:

@@ -399,9 +399,9 @@ def write_table(path: Path, sweep: Sweep, rows: list[dict[str, Any]]) -> None:
 
 def plot_sweep(sweep: Sweep, rows: list[dict[str, Any]], stem: Path) -> list[Path]:
     """The final policies' ratio (mean +- std over seeds) against the x field: PNG and PDF."""
-    from hoapcom.app.figures import _pyplot
+    from hoapcom.app.plotting import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     done = [r for r in rows if r.get("ratio_mean") is not None]
     others = [f for f in sweep.fields if f != sweep.x]
     short = _short_names(sweep.fields)

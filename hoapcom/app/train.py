@@ -27,7 +27,7 @@ shows the progress, and writes the summary and the figures::
 Usage::
 
     python -m hoapcom.train                          # the default: CMA-ES from zero, 5 seeds
-    python -m hoapcom.train --preset paper           # the paper: 3000 episodes x 5 seeds
+    python -m hoapcom.train --preset paper           # the paper's protocol: 3000 x 5 seeds
     python -m hoapcom.train --episodes 200 --seeds 0,1 --workers 2 --out runs/try
     python -m hoapcom.train --config my.toml --set learner.eta=0.1 --out runs/eta01
     python -m hoapcom.train --resume runs/try        # continue after Ctrl-C or a kill
@@ -41,8 +41,10 @@ deterministic and every random draw comes from the seed's saved generator. Only 
 that do not change what a seed learns may differ on resume (episodes, seeds, checkpoint_every,
 eval_every, the analysis settings).
 
-The job's modules (all in :mod:`hoapcom.app`): this one (the run folder's preparation, the
-progress bar, the CLI), :mod:`~hoapcom.app.jobs` (scheduling), :mod:`~hoapcom.app.actor_critic_seed`
+The job's modules (all in :mod:`hoapcom.app`): this one (the run folder's preparation and life
+cycle), :mod:`~hoapcom.app.train_cli` (the command line), :mod:`~hoapcom.app.progress` (the
+progress bar), :mod:`~hoapcom.app.jobs` (scheduling), :mod:`~hoapcom.app.backends` (where the
+workers run), :mod:`~hoapcom.app.actor_critic_seed`
 and :mod:`~hoapcom.app.episodic_seed` (one seed of each kind of learner),
 :mod:`~hoapcom.app.checkpoints` (the seed checkpoints), :mod:`~hoapcom.app.run_folder` (paths,
 CSV, the atomic writer, locks, exit codes), :mod:`~hoapcom.app.selections` (``best.npz``,
@@ -66,6 +68,7 @@ from typing import Any
 
 from hoapcom.app import actor_critic_seed, episodic_seed
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.backends import Backend, backend_named
 from hoapcom.app.checkpoints import (
     check_checkpoint,
     check_missing_checkpoint,
@@ -73,13 +76,7 @@ from hoapcom.app.checkpoints import (
     read_seed_checkpoint,
 )
 from hoapcom.app.config import LATER_FIELDS, RunConfig, RunConfigError
-from hoapcom.app.jobs import (
-    Job,
-    SeedFailure,
-    run_episodic,
-    run_in_process,
-    run_in_workers,
-)
+from hoapcom.app.jobs import Job, SeedFailure, run_episodic
 from hoapcom.app.progress import Progress
 from hoapcom.app.run_folder import (
     EXIT_CHECKPOINT,
@@ -112,7 +109,6 @@ __all__ = [
 
 
 #: where the workers run: spawned processes on this machine, or a Ray cluster
-BACKENDS = ("local", "ray")
 
 
 class RunFailed(TrainError):
@@ -290,7 +286,7 @@ def run_training(
     env_factory: Callable[[RunConfig], Any] | None = None,
     on_episode: Callable[[int, int], None] | None = None,
     log: Callable[[str], None] | None = None,
-    backend: str = "local",
+    backend: str | Backend = "local",
     ray_address: str | None = None,
     seeds_at_once: int | None = None,
 ) -> dict[str, Any]:
@@ -302,7 +298,8 @@ def run_training(
     the deterministic evaluations, the summary and the figures (returns {}). ``env_factory``
     (RunConfig -> env, picklable for workers > 1) replaces the PunchEnv, ``on_episode(seed,
     episode)`` is called after each episode in the process that runs it (tests).
-    ``backend="ray"`` runs the workers on a Ray cluster (:mod:`hoapcom.app.ray_backend`;
+    ``backend="ray"`` (or a :class:`~hoapcom.app.backends.Backend`) runs the workers on a Ray
+    cluster (:mod:`hoapcom.app.ray_backend`;
     ``ray_address``: ``auto``, HOST:PORT, or None for RAY_ADDRESS / a local instance) with
     the same bits; this process still writes the run folder. An episodic learner trains
     ``seeds_at_once`` seeds together (None: all; 1: the seeds in turn), with the same bits.
@@ -314,12 +311,8 @@ def run_training(
     say = log or (lambda s: print(s, file=sys.stderr))
     if workers < 1:
         raise RunConfigError(f"--workers {workers}: must be >= 1")
-    if backend not in BACKENDS:
-        raise RunConfigError(f"--backend {backend!r}: must be one of {', '.join(BACKENDS)}")
-    if backend == "ray":  # fail before anything is written
-        from hoapcom.app.ray_backend import connect
-
-        connect(ray_address)
+    where = backend_named(backend)
+    where.connect(ray_address)  # fail before anything is written
     started = time.time()
     t0 = time.perf_counter()
     if resume and not (out / "config.json").is_file():
@@ -361,7 +354,7 @@ def run_training(
             n_workers = max(1, min(workers, len(jobs)))
         say(
             f"hoapcom.train: {config.describe()} -> {out} ({n_workers} worker"
-            f"{'s' if n_workers > 1 else ''}{' on Ray' if backend == 'ray' else ''}; "
+            f"{'s' if n_workers > 1 else ''}{where.describe()}; "
             f"{done_eps}/{total} episodes done)"
         )
         bar = Progress(total, done_eps, progress, config.moving_average_window)
@@ -375,13 +368,11 @@ def run_training(
                     bar.handle,
                     env_factory,
                     on_episode,
-                    backend,
+                    where,
                     seeds_at_once,
                 )
-            elif backend == "local" and (n_workers == 1 or not jobs):
-                failures = run_in_process(jobs, bar.handle)
             else:
-                failures = run_in_workers(jobs, n_workers, bar.handle, backend)
+                failures = where.run_jobs(jobs, n_workers, bar.handle)
         except KeyboardInterrupt:
             interrupted = True
             raise
@@ -396,7 +387,7 @@ def run_training(
                         "started": datetime.fromtimestamp(started).isoformat(timespec="seconds"),
                         "elapsed_seconds": time.perf_counter() - t0,
                         "workers": n_workers,
-                        "backend": backend,
+                        "backend": where.name,
                         "seeds": list(config.seeds),
                         "episodes": config.episodes,
                         "interrupted": interrupted,

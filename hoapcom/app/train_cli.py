@@ -20,6 +20,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from hoapcom.app.backends import BACKENDS, backend_named
 from hoapcom.app.config import USER_ERRORS, RunConfig, RunConfigError
 from hoapcom.app.run_folder import (
     EXIT_CHECKPOINT,
@@ -38,7 +39,7 @@ from hoapcom.app.sources import (
     preset_config,
 )
 from hoapcom.app.summary import print_summary
-from hoapcom.app.train import BACKENDS, RunFailed, run_training
+from hoapcom.app.train import RunFailed, run_training
 from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 
 __all__ = ["main"]
@@ -110,7 +111,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
     """``--backend`` and ``--ray-address`` (shared with ``python -m hoapcom.sweep``)."""
     p.add_argument(
         "--backend",
-        choices=BACKENDS,
+        choices=list(BACKENDS),
         default="local",
         help="where the workers run: local = spawned processes on this machine (default); "
         'ray = a Ray cluster (pip install "hoapcom[ray]"; docs/distributed.md)',
@@ -135,12 +136,9 @@ def default_workers(args: argparse.Namespace) -> int:
     """--workers, else the CPUs of this machine (local) or of the cluster (ray; connects)."""
     if args.workers is not None:
         return int(args.workers)
-    if args.backend == "ray":
-        from hoapcom.app.ray_backend import cluster_cpus, connect
-
-        connect(args.ray_address)
-        return cluster_cpus()
-    return os.cpu_count() or 1
+    backend = backend_named(args.backend)
+    backend.connect(args.ray_address)
+    return backend.cpus()
 
 
 def _apply_cli(config: RunConfig, args: argparse.Namespace, base_given: bool) -> RunConfig:

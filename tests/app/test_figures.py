@@ -17,7 +17,7 @@ from hoapcom.learn import GaussianBasis, LearnerConfig
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
-from hoapcom.app import compare, figures
+from hoapcom.app import compare, figures, plotting
 from hoapcom.app.config import RunConfig
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -86,7 +86,7 @@ def test_plot_window_adapts_to_the_run_length() -> None:
 
 
 def test_save_figure_writes_pdf_and_300_dpi_png_of_one_stem(tmp_path: Path) -> None:
-    plt = figures._pyplot()
+    plt = plotting.pyplot()
     fig, _ = plt.subplots()
     for given in ("a.png", "a.pdf", "a"):
         png, pdf = figures.save_figure(fig, tmp_path / "sub" / given)

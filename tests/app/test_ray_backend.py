@@ -99,6 +99,7 @@ def test_an_episodic_run_on_ray_gives_the_local_bits(
     assert sitting["backend"] == "ray" and sitting["workers"] == 2
 
 
+@pytest.mark.slow
 def test_an_actor_killed_mid_generation_changes_no_bit(
     cluster: Any, local_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -129,6 +130,7 @@ def test_an_actor_killed_mid_generation_changes_no_bit(
     assert _checkpoint(out) == _checkpoint(local_run)
 
 
+@pytest.mark.slow
 def test_actor_critic_seeds_run_as_ray_tasks_with_the_local_bits(
     cluster: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -200,6 +202,7 @@ def test_the_local_backend_never_imports_ray() -> None:
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
 
 
+@pytest.mark.slow
 def test_batches_in_flight_on_ray_come_back_whole_and_in_order(cluster: Any) -> None:
     """Several batches submitted together share the actors and each comes back whole, in its
     own order, with the plays of the batches played one at a time."""

@@ -161,6 +161,7 @@ def _resume_with_tail(out: Path, cfg: RunConfig, tail: float) -> None:
     )
 
 
+@pytest.mark.slow
 def test_a_finished_run_gets_its_average_on_resume(run_t: Path, tmp_path: Path) -> None:
     """A run finished without the averaged policy (or with another tail) gets it on --resume,
     without training: the checkpoint is not rewritten."""

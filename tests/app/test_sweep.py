@@ -47,6 +47,7 @@ def _sittings(folder: Path) -> list[dict]:
     return [json.loads(line) for line in (folder / "sittings.jsonl").read_text().splitlines()]
 
 
+@pytest.mark.slow
 def test_a_sweep_trains_its_points_and_the_same_command_resumes_it(tmp_path: Path) -> None:
     path = _write(tmp_path, TINY)
     sweep = load_sweep(path)

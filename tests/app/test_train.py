@@ -195,6 +195,7 @@ def test_periodic_evaluation_does_not_change_the_learning(run_a: Path, tmp_path:
     assert evals[-1]["hit"] == str(int(final["hit"]))
 
 
+@pytest.mark.slow
 def test_resume_from_a_checkpoint_with_the_old_eval_columns(tmp_path: Path) -> None:
     """A checkpoint written before evals.csv had balance columns resumes with empty cells there."""
     cfg = _short_config("run.eval_every=2")

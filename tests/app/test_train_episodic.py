@@ -75,7 +75,17 @@ VARIANTS = {
 }
 
 
-@pytest.fixture(scope="module", params=sorted(VARIANTS))
+#: the tilt constraint (not in any preset) runs with the slow tests, to keep the suite short
+SLOW_VARIANTS = ("cmaes-tilt",)
+
+
+@pytest.fixture(
+    scope="module",
+    params=[
+        pytest.param(v, marks=pytest.mark.slow) if v in SLOW_VARIANTS else v
+        for v in sorted(VARIANTS)
+    ],
+)
 def run_1w(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp(f"episodic_{request.param}") / "one"
     cfg = _config(*VARIANTS[request.param])

@@ -193,6 +193,7 @@ def test_sim_config_validation() -> None:
     assert WorldConfig(control_dt=0.001).substeps == 5
 
 
+@pytest.mark.slow
 def test_many_short_episodes_do_not_grow_memory() -> None:
     """500 resets in a row (short episodes) keep the resident memory flat."""
     task = TaskConfig(policy_start=0.5, punch_start=0.55, episode_length=0.6)

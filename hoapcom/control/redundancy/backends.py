@@ -18,7 +18,7 @@ from hoapcom.errors import NoSolutionFound
 _SPARSE_ONLY_BACKENDS = frozenset({"osqp", "scs", "clarabel", "highs", "piqp", "qpalm"})
 
 
-def _no_solution(backend: str, reason: str) -> NoSolutionFound:
+def no_solution_error(backend: str, reason: str) -> NoSolutionFound:
     exc = NoSolutionFound(
         f"QP backend {backend!r} found no solution: {reason}. Check the joint limits and the "
         "commanded velocities, or set on_failure='damped_least_squares'"
@@ -53,7 +53,7 @@ def solve_with_backend(
             xs = sol.x if sol.found else None
             reason = None if xs is not None else _backend_reason(sol)
     except Exception as exc:  # a backend may raise anything: re-type it
-        raise _no_solution(backend, f"{type(exc).__name__}: {exc}") from exc
+        raise no_solution_error(backend, f"{type(exc).__name__}: {exc}") from exc
     if xs is None:
-        raise _no_solution(backend, reason or "solver reported no solution")
+        raise no_solution_error(backend, reason or "solver reported no solution")
     return xs

@@ -160,7 +160,7 @@ def support_polygon_inequality(
     return dt * (a @ J_com_xy), np.asarray(halfplanes_b, dtype=float) - a @ com_xy
 
 
-def _as_matrix(name: str, x: object, cols: int) -> np.ndarray:
+def as_matrix(name: str, x: object, cols: int) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.ndim != 2 or a.shape[1] != cols:
         raise TaskInputError(f"{name} has shape {a.shape}; expected (rows, {cols})")
@@ -170,7 +170,7 @@ def _as_matrix(name: str, x: object, cols: int) -> np.ndarray:
     return a
 
 
-def _as_vector(name: str, x: object, size: int, allow_inf: bool = False) -> np.ndarray:
+def as_vector(name: str, x: object, size: int, allow_inf: bool = False) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
         raise TaskInputError(f"{name} has shape {a.shape}; expected ({size},)")

@@ -16,15 +16,15 @@ from typing import Any, TextIO
 import numpy as np
 from scipy.linalg import lapack
 
-from hoapcom.control.redundancy.backends import _no_solution, solve_with_backend
+from hoapcom.control.redundancy.backends import no_solution_error, solve_with_backend
 from hoapcom.control.redundancy.config import RedundancyConfig
 from hoapcom.control.redundancy.osqp_persistent import PersistentOSQP
 from hoapcom.control.redundancy.problem import (
     RedundancyProblem,
     TaskData,
     TaskInputError,
-    _as_matrix,
-    _as_vector,
+    as_matrix,
+    as_vector,
 )
 from hoapcom.control.redundancy.status import SolveStatus
 from hoapcom.errors import NoSolutionFound, SingularTaskError, SolverError
@@ -115,24 +115,24 @@ class RedundancySolver:
             TaskInputError: wrong shape, NaN, or a missing half of a pair (J2/v2, G/h).
         """
         n = self.n
-        J1 = _as_matrix("J1", J1, n)
-        v1 = _as_vector("v1", v1, J1.shape[0])
+        J1 = as_matrix("J1", J1, n)
+        v1 = as_vector("v1", v1, J1.shape[0])
         if J1.shape[0] > n:
             raise TaskInputError(f"J1 has {J1.shape[0]} rows > {n} joints: not a redundant task")
         if (J2 is None) != (v2 is None):
             raise TaskInputError("give both J2 and v2, or neither")
         if J2 is not None:
-            J2 = _as_matrix("J2", J2, n)
-            v2 = _as_vector("v2", v2, J2.shape[0])
+            J2 = as_matrix("J2", J2, n)
+            v2 = as_vector("v2", v2, J2.shape[0])
         if lb is not None:
-            lb = _as_vector("lb", lb, n, allow_inf=True)
+            lb = as_vector("lb", lb, n, allow_inf=True)
         if ub is not None:
-            ub = _as_vector("ub", ub, n, allow_inf=True)
+            ub = as_vector("ub", ub, n, allow_inf=True)
         if (G is None) != (h is None):
             raise TaskInputError("give both G and h, or neither")
         if G is not None:
-            G = _as_matrix("G", G, n)
-            h = _as_vector("h", h, G.shape[0], allow_inf=True)
+            G = as_matrix("G", G, n)
+            h = as_vector("h", h, G.shape[0], allow_inf=True)
         return TaskData(J1, v1, J2, v2, lb, ub, G, h)
 
     # ------------------------------------------------------------------ closed form
@@ -318,29 +318,29 @@ class RedundancySolver:
         t = pb.tasks
         if t.lb is not None and t.ub is not None and np.any(t.lb > t.ub):
             idx = np.flatnonzero(t.lb > t.ub).tolist()
-            raise _no_solution(
+            raise no_solution_error(
                 "pre-check", f"lower velocity bound above upper bound at joints {idx}"
             )
         xs = solve_with_backend(pb, backend, self._options, self._osqp)
         x = pb.q_dot(xs)
         if not np.isfinite(x).all():
-            raise _no_solution(backend, "non-finite solution")
+            raise no_solution_error(backend, "non-finite solution")
         # check the answer against the tick's own constraints, in q_dot
         tol = self.config.feasibility_tolerance
         if pb.A is not None:
             r = float(np.abs(t.J1 @ x - t.v1).max())
             if r > tol:
-                raise _no_solution(backend, f"level-1 residual {r:.2e} > {tol:.1e}")
+                raise no_solution_error(backend, f"level-1 residual {r:.2e} > {tol:.1e}")
         if t.lb is not None or t.ub is not None:
             xc = np.clip(x, t.lb, t.ub)
             viol = float(np.abs(xc - x).max())
             if viol > tol:
-                raise _no_solution(backend, f"velocity bound violated by {viol:.2e} rad/s")
+                raise no_solution_error(backend, f"velocity bound violated by {viol:.2e} rad/s")
             x = xc  # within tolerance: snap onto the bounds
         if t.G is not None and t.h is not None:
             viol = float((t.G @ x - t.h).max())
             if viol > tol:
-                raise _no_solution(backend, f"G q_dot <= h violated by {viol:.2e}")
+                raise no_solution_error(backend, f"G q_dot <= h violated by {viol:.2e}")
         return x
 
     def _fail(
@@ -356,7 +356,7 @@ class RedundancySolver:
                 t, max(self.config.damping_primary, fd), max(self.config.damping_secondary, fd)
             )
         except SingularTaskError as exc2:  # only with overflow: the inputs are finite
-            raise _no_solution("damped_least_squares", str(exc2)) from exc
+            raise no_solution_error("damped_least_squares", str(exc2)) from exc
         if t.lb is not None or t.ub is not None:  # where lb > ub the upper bound wins
             np.clip(q_dot, t.lb, t.ub, out=q_dot)
         self.fallback_count += 1
