@@ -31,6 +31,7 @@ from hoapcom.app.checkpoints import (
     write_seed_checkpoint,
 )
 from hoapcom.app.config import RunConfig
+from hoapcom.app.events import EpisodeDone, Report, SeedStarted
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
@@ -137,7 +138,7 @@ def train_actor_critic_seed(
     config: RunConfig,
     seed: int,
     make_env: Callable[[RunConfig], Any],
-    report: Callable[[tuple], None],
+    report: Report,
     *,
     evaluate: bool = True,
     parent_pid: int | None = None,
@@ -145,8 +146,8 @@ def train_actor_critic_seed(
 ) -> None:
     """Train seed ``seed`` to ``config.episodes`` from its checkpoint, then evaluate it.
 
-    ``report`` gets ``("start", seed, episodes)`` and, per episode, ``("episode", seed, index,
-    momentum, return, fell, jumped)``. ``parent_pid``: stop (the checkpoint is on disk) when
+    ``report`` gets a :class:`~hoapcom.app.events.SeedStarted` and, per episode, an
+    :class:`~hoapcom.app.events.EpisodeDone`. ``parent_pid``: stop (the checkpoint is on disk) when
     that process is gone. ``on_episode(seed, episode)`` is called after each episode (tests).
     """
     sdir = seed_dir(out, seed)
@@ -159,7 +160,7 @@ def train_actor_critic_seed(
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         if config.eval_every:
             write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
-        report(("start", seed, learner.episode))
+        report(SeedStarted(seed, learner.episode))
         if learner.episode >= config.episodes and (
             not evaluate or seed_done(out, config, seed, learner.episode)
         ):
@@ -206,7 +207,11 @@ def train_actor_critic_seed(
                             )
                     if (idx + 1) % config.checkpoint_every == 0 or idx + 1 == config.episodes:
                         _save(out, config, seed, st)
-                    report(("episode", seed, idx, outcome.get("momentum"), ret, row[4], row[5]))
+                    report(
+                        EpisodeDone(
+                            seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])
+                        )
+                    )
                     if on_episode is not None:
                         on_episode(seed, idx)
             if evaluate and not final_eval_done(out, config, seed, learner.episode):

@@ -13,7 +13,8 @@ import os
 from abc import ABC, abstractmethod
 
 from hoapcom.app.config import RunConfig, RunConfigError
-from hoapcom.app.jobs import Job, Report, SeedFailure, run_in_process, run_in_workers
+from hoapcom.app.events import Report
+from hoapcom.app.jobs import Job, SeedFailure, run_in_process, run_in_workers
 from hoapcom.app.rollouts import EnvFactory, RolloutExecutor, make_executor
 
 __all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "backend_named"]

@@ -47,6 +47,7 @@ from hoapcom.app.checkpoints import (
     write_seed_checkpoint,
 )
 from hoapcom.app.config import RunConfig
+from hoapcom.app.events import GenerationDone, Report, SeedStarted
 from hoapcom.app.rollouts import Entry, InProcessExecutor, Play, RolloutExecutor
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
@@ -241,7 +242,7 @@ def seed_generations(
     out: Path,
     config: RunConfig,
     seed: int,
-    report: Callable[[tuple], None],
+    report: Report,
     *,
     workers: int = 1,
     on_generation: Callable[[int, int], None] | None = None,
@@ -250,9 +251,9 @@ def seed_generations(
 
     Yields each generation's weight vectors, the current mean first and then the learner's
     candidates, and expects their :class:`Play` s sent back in that order; an error sent in
-    (``throw``) ends the seed where its batch was asked for. ``report`` gets ``("start",
-    seed, episodes)`` and, per generation, ``("generation", seed, generation, episodes,
-    population, mean outcome, candidate falls)``; ``on_generation(seed, generation)`` is called
+    (``throw``) ends the seed where its batch was asked for. ``report`` gets a
+    :class:`~hoapcom.app.events.SeedStarted` and, per generation, a
+    :class:`~hoapcom.app.events.GenerationDone`; ``on_generation(seed, generation)`` is called
     after each checkpoint (tests). The seed folder stays locked until the generator ends or is
     closed. A seed's ``train_wall_seconds`` grows by its plays' summed time over ``workers``:
     its share of the run's wall time, whatever the other seeds do meanwhile.
@@ -266,7 +267,7 @@ def seed_generations(
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
         robust.keep_rows(worlds_path, learner.episodes)
-        report(("start", seed, learner.episodes))
+        report(SeedStarted(seed, learner.episodes))
         restart_at = config.learner.restart_generation
         while learner.generation < config.generations:
             if (
@@ -329,14 +330,13 @@ def seed_generations(
             _append(eval_path, [new_eval])
             falls = sum(bool(p.outcome.get("fell") or p.outcome.get("jumped")) for p in cand)
             report(
-                (
-                    "generation",
-                    seed,
-                    learner.generation,
-                    learner.episodes,
-                    learner.population,
-                    mean.outcome,
-                    falls,
+                GenerationDone(
+                    seed=seed,
+                    generation=learner.generation,
+                    episodes=learner.episodes,
+                    population=learner.population,
+                    mean_outcome=mean.outcome,
+                    falls=falls,
                 )
             )
             if on_generation is not None:

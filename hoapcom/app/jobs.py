@@ -25,6 +25,7 @@ from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
 from hoapcom.app.episodic_seed import SeedSteps, evaluate_seed, seed_generations, training_config
+from hoapcom.app.events import BaselinePlayed, Report
 from hoapcom.app.rollouts import RolloutExecutor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
 from hoapcom.learn import CheckpointError, DivergenceError
@@ -32,7 +33,6 @@ from hoapcom.learn import CheckpointError, DivergenceError
 if TYPE_CHECKING:
     from hoapcom.app.backends import Backend
 
-Report = Callable[[tuple], None]
 EnvFactory = Callable[[RunConfig], Any]
 
 
@@ -90,7 +90,7 @@ def play_baseline(job: Job, report: Report) -> None:
             }
         ),
     )
-    report(("baseline", o.get("momentum")))
+    report(BaselinePlayed(o.get("momentum")))
 
 
 def run_job(job: Job, report: Report) -> SeedFailure | None:
@@ -186,13 +186,13 @@ def run_in_workers(jobs: list[Job], workers: int, report: Report) -> list[SeedFa
         except queue_mod.Empty:
             return
         while True:
-            if msg[0] == "done":
+            if not isinstance(msg, tuple):  # a progress event of the job
+                report(msg)
+            elif msg[0] == "done":  # the worker's own end: ("done", key) or ("failed", key, why)
                 finished.add(msg[1])
-            elif msg[0] == "failed":
+            else:
                 finished.add(msg[1])
                 failures.append(msg[2])
-            else:
-                report(msg)
             try:
                 msg = q.get_nowait()
             except queue_mod.Empty:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from hoapcom.app.events import BaselinePlayed, EpisodeDone, GenerationDone, ProgressEvent
+
 
 class Progress:
     """tqdm bar over all episodes of all seeds, with the running ball momentum."""
@@ -25,12 +27,12 @@ class Progress:
             desc="training",
         )
 
-    def handle(self, msg: tuple) -> None:
-        kind = msg[0]
-        if kind == "generation":  # an episodic learner's generation: its mean policy's play
-            _, seed, gen, _episodes, population, mean, falls = msg
-            self.falls += falls
-            self.bar.update(population)
+    def handle(self, event: ProgressEvent) -> None:
+        """Show one event of the run (:mod:`hoapcom.app.events`)."""
+        if isinstance(event, GenerationDone):  # an episodic learner's: its mean policy's play
+            mean, seed, gen = event.mean_outcome, event.seed, event.generation
+            self.falls += event.falls
+            self.bar.update(event.population)
             m = mean.get("momentum")
             stood = not (mean.get("fell") or mean.get("jumped"))
             post = {
@@ -44,13 +46,13 @@ class Progress:
                 "fall/jump": self.falls,
             }
             self.bar.set_postfix(post, refresh=False)
-        elif kind == "episode":
-            _, seed, _idx, momentum, _ret, fell, jumped = msg
+        elif isinstance(event, EpisodeDone):
+            seed, momentum = event.seed, event.momentum
             buf = self.recent.setdefault(seed, [])
             if momentum is not None:
                 buf.append(float(momentum))
                 del buf[: -self.window]
-            self.falls += int(fell or jumped)
+            self.falls += int(event.fell or event.jumped)
             self.bar.update(1)
             means = [sum(b) / len(b) for b in self.recent.values() if b]
             post = {
@@ -61,8 +63,8 @@ class Progress:
             if self.baseline:
                 post["hold"] = f"{self.baseline:.4f}"
             self.bar.set_postfix(post, refresh=False)
-        elif kind == "baseline":
-            self.baseline = msg[1]
+        elif isinstance(event, BaselinePlayed):
+            self.baseline = event.momentum
 
     def write(self, text: str) -> None:
         self.bar.write(text, file=sys.stderr)

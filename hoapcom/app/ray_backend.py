@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from hoapcom.app.config import RunConfig
-from hoapcom.app.jobs import Job, Report, SeedFailure, run_job
+from hoapcom.app.events import Report
+from hoapcom.app.jobs import Job, SeedFailure, run_job
 from hoapcom.app.rollouts import (
     BatchExecutor,
     BatchResult,

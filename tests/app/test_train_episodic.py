@@ -22,6 +22,7 @@ from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig, RunConfigError
 from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.events import BaselinePlayed, GenerationDone
 from hoapcom.app.progress import Progress
 from hoapcom.app.sources import DEFAULT_PRESET, load_run_config, preset_config
 
@@ -291,13 +292,13 @@ def test_bad_episodic_settings_are_typed_errors(override: str, field: str) -> No
 def test_the_progress_bar_counts_episodes_and_shows_the_mean_policy() -> None:
     bar = Progress(total=40, initial=8, enabled=True, window=50)
     try:
-        bar.handle(("baseline", 0.035))
+        bar.handle(BaselinePlayed(0.035))
         mean = {"momentum": 0.07, "fell": False, "jumped": False}
-        bar.handle(("generation", 0, 3, 24, 16, mean, 2))
+        bar.handle(GenerationDone(0, 3, 24, 16, mean, 2))
         assert bar.bar.n == 24  # 8 done before, a generation of 16
         post = bar.bar.postfix
         assert "0.0700 kg m/s (2.00x)" in post and "fall/jump=2" in post and "gen=3" in post
-        bar.handle(("generation", 0, 4, 40, 16, {"momentum": 0.05, "fell": True}, 1))
+        bar.handle(GenerationDone(0, 4, 40, 16, {"momentum": 0.05, "fell": True}, 1))
         assert bar.bar.n == 40 and "falls" in bar.bar.postfix and "fall/jump=3" in bar.bar.postfix
     finally:
         bar.close()
