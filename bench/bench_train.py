@@ -25,7 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, table, write_json  # noqa: E402
 
-from hoapcom.app.figures import read_metrics  # noqa: E402
+from hoapcom.app.run_folder import read_metrics  # noqa: E402
 from hoapcom.app.sources import load_run_config  # noqa: E402
 from hoapcom.app.train import run_training  # noqa: E402
 

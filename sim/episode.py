@@ -354,7 +354,11 @@ class PunchEnv:
                 raise PolicyError(f"non-finite action {action!r} at t = {self.t:.3f} s")
         cfg = self.task
         for _ in range(self.ticks_per_action):
-            self._tick(action)
+            try:
+                self._tick(action)
+            except SolverError:  # the stack can no longer hold the robot: a fall
+                self.outcome.fell = True
+                self.done_reason = "fell"
             if self.done_reason is not None:
                 break
         if self.done_reason is None and self.controller.ticks % self.monitor_every != 0:
@@ -387,8 +391,8 @@ class PunchEnv:
         """Stand ``recovery_time`` after the episode (CoM held, fist still); True if it fell.
 
         Nothing here enters the momentum or the state: only whether the robot stays up. A
-        balance QP without a solution here (a sole rolled far onto its edge) is a fall too: the
-        stack can no longer hold the robot. In the episode itself such a failure still raises.
+        balance QP without a solution (a sole rolled far onto its edge) is a fall, here as in
+        the episode (:meth:`step`): the stack can no longer hold the robot.
         """
         cfg = self.task
         end = cfg.episode_length + cfg.recovery_time - 1e-9

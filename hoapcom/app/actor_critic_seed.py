@@ -36,6 +36,7 @@ from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
+    RunFolder,
     checkpoint_path,
     csv_text,
     eval_row,
@@ -122,7 +123,7 @@ def _save(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
 
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
-    path = seed_dir(out, seed) / "final_eval.json"
+    path = RunFolder(out).seed(seed).final_eval_json
     return read_play_record(path, episode, config.sim_dict()) is not None
 
 
@@ -156,7 +157,8 @@ def train_actor_critic_seed(
         st = load_seed_state(out, config, seed)
         learner, rows, evals = st.learner, st.rows, st.evals
         # The live logs restart from the checkpoint: rows after it are replayed identically.
-        log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
+        own = RunFolder(out).seed(seed)
+        log_path, eval_path = own.metrics_csv, own.evals_csv
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         if config.eval_every:
             write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
@@ -224,7 +226,7 @@ def train_actor_critic_seed(
                     "state_x_range_m": list(config.state_x_range_m),
                     "sim": config.sim_dict(),
                 }
-                write_json_atomic(sdir / "final_eval.json", finite_json(record))
+                write_json_atomic(own.final_eval_json, finite_json(record))
             rec = SeedRecord(
                 out,
                 config,

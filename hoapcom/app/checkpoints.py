@@ -25,7 +25,13 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.config import LATER_FIELDS, USER_ERRORS, RunConfig
-from hoapcom.app.run_folder import EVAL_COLUMNS, METRICS_COLUMNS, checkpoint_path, seed_dir
+from hoapcom.app.run_folder import (
+    EVAL_COLUMNS,
+    METRICS_COLUMNS,
+    RunFolder,
+    checkpoint_path,
+    seed_dir,
+)
 from hoapcom.learn import (
     ActorCritic,
     CheckpointError,
@@ -186,7 +192,7 @@ def _check_later_fields(ck: SeedCheckpoint, config: RunConfig, later: list[str])
 
 def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
     """No checkpoint: fine unless the seed's log shows it should have written one."""
-    log = seed_dir(out, seed) / "metrics.csv"
+    log = RunFolder(out).seed(seed).metrics_csv
     if not log.is_file():
         return
     with log.open() as f:

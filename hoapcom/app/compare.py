@@ -37,25 +37,26 @@ from hoapcom.app.figures import (
     integer_ticks,
     moving_average,
     plot_window,
-    read_metrics,
     save_figure,
 )
+from hoapcom.app.run_folder import RunFolder
 from hoapcom.app.summary import RATIO_MILESTONES
 
 
 def _config(run: Path) -> RunConfig:
-    return RunConfig.from_dict(json.loads((run / "config.json").read_text()), where=str(run))
+    return RunConfig.from_dict(RunFolder(run).config_dict(), where=str(run))
 
 
 def run_row(run: Path) -> dict[str, Any]:
     """The comparison numbers of one finished run folder."""
     cfg = _config(run)
-    summary = json.loads((run / "summary.json").read_text())
+    folder = RunFolder(run)
+    summary = folder.summary()
     seeds = list(cfg.seeds)
     base = float(summary["baseline_momentum"])
     learner = cfg.learner
     kind = learner.kind
-    finals = {s: json.loads((run / f"seed_{s}" / "final_eval.json").read_text()) for s in seeds}
+    finals = {s: folder.seed(s).final_eval() for s in seeds}
     evals = {s: _evals(run, s) for s in seeds}
     to_ratio = {
         f"{r:.1f}": {str(s): _first_at(evals[s], base, r) for s in seeds} for r in RATIO_MILESTONES
@@ -116,9 +117,9 @@ def run_row(run: Path) -> dict[str, Any]:
 
 def _evals(run: Path, seed: int) -> list[dict[str, Any]]:
     """The seed's deterministic plays by episode: evals.csv, then the final evaluation."""
-    path = run / f"seed_{seed}" / "evals.csv"
-    rows = read_metrics(path) if path.is_file() else []
-    final = json.loads((run / f"seed_{seed}" / "final_eval.json").read_text())
+    sf = RunFolder(run).seed(seed)
+    rows = sf.evals()
+    final = sf.final_eval()
     if not rows or rows[-1]["episode"] < final["episode"]:
         rows.append({"episode": final["episode"], **final["outcome"]})
     return sorted((r for r in rows if r.get("momentum") is not None), key=lambda r: r["episode"])
@@ -135,15 +136,6 @@ def _wall(summary: dict[str, Any], episodic: bool) -> float | None:
     return wall
 
 
-def _seed_metrics(run: Path, seed: int) -> list[dict[str, Any]]:
-    """The seed's training episodes: seed_N/metrics.csv, or its rows of the merged metrics.csv
-    (a committed run folder may keep only the merged table)."""
-    path = run / f"seed_{seed}" / "metrics.csv"
-    if path.is_file():
-        return read_metrics(path)
-    return [r for r in read_metrics(run / "metrics.csv") if int(r["seed"]) == seed]
-
-
 def _stood(o: dict[str, Any]) -> bool:
     return not (o.get("fell") or o.get("jumped"))
 
@@ -158,7 +150,7 @@ def _first_at(evals: list[dict[str, Any]], base: float, ratio: float) -> int | N
 def _robustness(run: Path, policy: str) -> dict[str, Any] | None:
     """Counts over ``RUN/robustness/*_POLICY.jsonl`` (python -m hoapcom.robustness lines of one
     policy file, ``checkpoint`` or ``best``), per perturbation."""
-    folder = run / "robustness"
+    folder = RunFolder(run).robustness_dir
     files = sorted(folder.glob(f"*_{policy}.jsonl")) if folder.is_dir() else []
     if not files:
         return None
@@ -175,7 +167,7 @@ def _robustness(run: Path, policy: str) -> dict[str, Any] | None:
 
 def _held_out(run: Path, policy: str) -> dict[str, Any] | None:
     """The held-out worlds' summary of one policy file (``RUN/robustness/held_out/POLICY.json``)."""
-    path = run / "robustness" / "held_out" / f"{policy}.json"
+    path = RunFolder(run).held_out_json(policy)
     if not path.is_file():
         return None
     s = json.loads(path.read_text())
@@ -276,7 +268,7 @@ def plot_curves(
         for i, s in enumerate(row["seeds"]):
             ev = _evals(run, s)
             if row["learner"] == "actor_critic":
-                m = _seed_metrics(run, s)
+                m = RunFolder(run).seed_metrics(s)
                 mom = np.array([math.nan if r["momentum"] is None else r["momentum"] for r in m])
                 w = window if window is not None else _config(run).moving_average_window
                 w = plot_window(w, len(mom))
@@ -369,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("runs", type=Path, nargs="+", help="finished hoapcom.train run folders")
     args = p.parse_args(argv)
     for run in args.runs:
-        if not (run / "summary.json").is_file():
+        if not RunFolder(run).summary_json.is_file():
             print(
                 f"hoapcom.compare: error: {run} has no summary.json: give finished run folders",
                 file=sys.stderr,

@@ -52,6 +52,7 @@ from hoapcom.app.rollouts import Entry, InProcessExecutor, Play, RolloutExecutor
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
+    RunFolder,
     checkpoint_path,
     csv_text,
     eval_row,
@@ -186,7 +187,7 @@ def _append(path: Path, rows: list[list[Any]]) -> None:
 
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
-    path = seed_dir(out, seed) / "final_eval.json"
+    path = RunFolder(out).seed(seed).final_eval_json
     d = read_play_record(path, episode, config.sim_dict())
     return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
 
@@ -229,7 +230,7 @@ def _final_eval(
             "outcome": p.outcome,
             "trajectory": p.trajectory,
         }
-    write_json_atomic(seed_dir(out, seed) / "final_eval.json", finite_json(record))
+    write_json_atomic(RunFolder(out).seed(seed).final_eval_json, finite_json(record))
 
 
 #: a seed's training as a generator: yields a generation's weight vectors (the mean first,
@@ -262,8 +263,8 @@ def seed_generations(
     sdir.mkdir(parents=True, exist_ok=True)
     with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
         learner, rows, evals, wall, best = _load(out, config, seed)
-        log_path, eval_path = sdir / "metrics.csv", sdir / "evals.csv"
-        worlds_path = sdir / "worlds.csv"
+        own = RunFolder(out).seed(seed)
+        log_path, eval_path, worlds_path = own.metrics_csv, own.evals_csv, own.worlds_csv
         write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
         write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
         robust.keep_rows(worlds_path, learner.episodes)

@@ -25,8 +25,6 @@ plotting set-up.
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -36,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.plotting import pyplot
+from hoapcom.app.run_folder import RunFolder
 
 __all__ = [
     "CONVERGENCE_DEFINITION",
@@ -50,7 +49,6 @@ __all__ = [
     "plot_policy_map",
     "plot_trajectory",
     "plot_window",
-    "read_metrics",
     "save_figure",
     "seed_curves",
 ]
@@ -115,30 +113,6 @@ def episodes_to_converge(
     target = start + fraction * (final - start)
     hits = np.nonzero(m[w - 1 :] >= target)[0]
     return int(hits[0] + w) if hits.size else None
-
-
-# ------------------------------------------------------------------------------ metrics files
-_INT_COLUMNS = ("seed", "episode", "fell", "jumped", "hit", "n_steps")
-
-
-def read_metrics(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a metrics.csv as dicts (ints for the integer columns, floats else, None if empty)."""
-    rows: list[dict[str, Any]] = []
-    with Path(path).open(newline="") as f:
-        for raw in csv.DictReader(f):
-            row: dict[str, Any] = {}
-            for k, v in raw.items():
-                if v is None or v == "":
-                    row[k] = None
-                elif k in _INT_COLUMNS:
-                    row[k] = int(v)
-                else:
-                    try:
-                        row[k] = float(v)
-                    except ValueError:
-                        row[k] = v
-            rows.append(row)
-    return rows
 
 
 def seed_curves(
@@ -446,27 +420,28 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
     ``seed_N/checkpoint.npz`` with its ``seed_N/final_eval.json``.
     """
     run = Path(run_dir)
+    folder = RunFolder(run)
     written: list[Path] = []
-    cfg = json.loads((run / "config.json").read_text())
+    cfg = folder.config_dict()
     window = int(cfg["run"].get("moving_average_window", 50))
-    baseline = None
-    if (run / "baseline.json").is_file():
-        baseline = json.loads((run / "baseline.json").read_text())["outcome"]["momentum"]
+    baseline = folder.baseline_momentum()
     learned: dict[int, float] = {}
-    for ev in sorted(run.glob("seed_*/final_eval.json")):
-        d = json.loads(ev.read_text())
-        if d["outcome"].get("momentum") is not None:
-            learned[int(d["seed"])] = float(d["outcome"]["momentum"])
+    seeds = folder.seed_folders()
+    for sf in seeds:
+        if sf.final_eval_json.is_file():
+            d = sf.final_eval()
+            if d["outcome"].get("momentum") is not None:
+                learned[int(d["seed"])] = float(d["outcome"]["momentum"])
     episodic = cfg.get("learner", {}).get("kind", "actor_critic") != "actor_critic"
-    evals = [r for p in sorted(run.glob("seed_*/evals.csv")) for r in read_metrics(p)]
+    evals = [r for sf in seeds for r in sf.evals()]
     if episodic and evals:
         written += _both(
             plot_policy_curve(
                 evals, run / "learning_curve.png", baseline=baseline, learned=learned or None
             )
         )
-    elif (run / "metrics.csv").is_file():
-        rows = read_metrics(run / "metrics.csv")
+    elif folder.metrics_csv.is_file():
+        rows = folder.metrics()
         # markers only for the seeds whose curves are drawn: a seed folder left from an earlier
         # sitting (not in metrics.csv) was evaluated at another episode
         curve_seeds = {int(r["seed"]) for r in rows}
@@ -483,11 +458,13 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
             )
     from hoapcom.learn import LearnerConfig, load_checkpoint
 
-    for ck in sorted(run.glob("seed_*/checkpoint.npz")):
+    for sf in seeds:
+        ck = sf.checkpoint
+        if not ck.is_file():
+            continue
         payload = load_checkpoint(ck)
         seed = int(payload["seed"])
-        ev_path = ck.parent / "final_eval.json"
-        traj = json.loads(ev_path.read_text())["trajectory"] if ev_path.is_file() else None
+        traj = sf.final_eval()["trajectory"] if sf.final_eval_json.is_file() else None
         from hoapcom.app.config import RunConfig
 
         task = RunConfig.from_dict(payload["run"], where=str(ck)).task

@@ -31,7 +31,7 @@ import numpy as np
 
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.evaluate import checkpoint_run_config
-from hoapcom.app.run_folder import finite_json, write_text_atomic
+from hoapcom.app.run_folder import RunFolder, finite_json, write_text_atomic
 from hoapcom.sim.uncertainty import PARAMETERS, TEST_SEED, draw_worlds, held_out_generator
 from hoapcom.sim.uncertainty import sweep_points as _sweep_points
 
@@ -139,7 +139,7 @@ def play_test_worlds(
             str(r0["seed"]): sum(standing[i * n : (i + 1) * n]) for i, r0 in enumerate(rows[::n])
         },
     }
-    folder = run / "robustness" / "held_out"
+    folder = RunFolder(run).held_out_dir()
     stem = paths[0].stem
     write_text_atomic(folder / f"{stem}.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     write_text_atomic(folder / f"{stem}.json", json.dumps(finite_json(summary), indent=1) + "\n")
@@ -197,7 +197,7 @@ def play_sweep(
             log(f"{run} sweep {name}: " + _describe(out[name]))
     summary = {"steps": steps, "checkpoint": paths[0].name, "parameters": out}
     write_text_atomic(
-        run / "robustness" / "sweep" / f"{paths[0].stem}.json",
+        RunFolder(run).sweep_json(paths[0].stem),
         json.dumps(finite_json(summary), indent=1) + "\n",
     )
     return summary

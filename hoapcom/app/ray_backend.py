@@ -50,7 +50,13 @@ from hoapcom.app.rollouts import (
     Player,
     as_entry,
 )
-from hoapcom.app.run_folder import EXIT_USAGE, TrainError, seed_dir, write_bytes_atomic
+from hoapcom.app.run_folder import (
+    EXIT_USAGE,
+    RunFolder,
+    TrainError,
+    seed_dir,
+    write_bytes_atomic,
+)
 
 __all__ = ["RayBackendError", "RayExecutor", "cluster_cpus", "connect", "import_ray", "run_jobs"]
 
@@ -371,12 +377,13 @@ def _stage_init(job: Job) -> tuple[str, bytes] | None:
     if job.kind != "seed" or not config.init_from:
         return None
     seed = int(job.seed)  # type: ignore[arg-type]
-    if (seed_dir(Path(job.out), seed) / "checkpoint.npz").exists():
+    if RunFolder(Path(job.out)).seed(seed).checkpoint.exists():
         return None
-    src = seed_dir(Path(config.init_from), seed) / config.init_policy
+    source = RunFolder(Path(config.init_from)).seed(seed)
+    src = source.policy(config.init_policy)
     if not src.is_file():
         return None  # the seed's own check names what is missing
-    return f"seed_{seed}/{config.init_policy}", src.read_bytes()
+    return str(src.relative_to(source.path.parent)), src.read_bytes()
 
 
 @contextlib.contextmanager

@@ -50,7 +50,13 @@ from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import USER_ERRORS
 from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.held_out import play_sweep, play_test_worlds
-from hoapcom.app.run_folder import EXIT_OK, EXIT_USAGE, finite_json, write_text_atomic
+from hoapcom.app.run_folder import (
+    EXIT_OK,
+    EXIT_USAGE,
+    RunFolder,
+    finite_json,
+    write_text_atomic,
+)
 from hoapcom.app.sources import add_config_arguments
 from hoapcom.control.pendulum import capture_point
 from hoapcom.learn import CheckpointError
@@ -170,7 +176,7 @@ def check_run(
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
         overrides = [*rule, *PERTURBATIONS[name], *(extra or [])]
         rows = play_rows(paths, overrides, config_path)
-        out = run / "robustness" / f"{name}_{Path(checkpoint).stem}.jsonl"
+        out = RunFolder(run).robustness_jsonl(name, Path(checkpoint).stem)
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))
         results[name] = rows
         if log is not None:

@@ -5,8 +5,10 @@ Layout (see :mod:`hoapcom.app.train`)::
     OUT/config.json  OUT/metrics.csv  OUT/summary.json  OUT/baseline.json  OUT/sittings.jsonl
     OUT/seed_N/metrics.csv  OUT/seed_N/checkpoint.npz  OUT/seed_N/final_eval.json
 
-Also the exit codes and the run-level errors every part of the training job shares. Every file
-is written through :func:`write_text_atomic` (a temporary file in the same folder, fsync,
+:class:`RunFolder` (and its :class:`SeedFolder` s) is the one owner of this layout: every other
+module asks it for a path or a table and builds none of its own. Also the exit codes and the
+run-level errors every part of the training job shares. Every file is written through
+:func:`write_bytes_atomic` (a temporary file in the same folder, fsync,
 rename): a kill leaves the old file or the new one, never a part of one. The seed checkpoints
 are read and written in :mod:`hoapcom.app.checkpoints`.
 """
@@ -23,6 +25,7 @@ import platform
 import tempfile
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -135,11 +138,144 @@ def eval_row(
 
 
 def seed_dir(out: Path, seed: int) -> Path:
-    return out / f"seed_{seed}"
+    """``OUT/seed_N``: :meth:`RunFolder.seed`'s folder."""
+    return RunFolder(out).seed(seed).path
 
 
 def checkpoint_path(out: Path, seed: int) -> Path:
-    return seed_dir(out, seed) / "checkpoint.npz"
+    """``OUT/seed_N/checkpoint.npz``."""
+    return RunFolder(out).seed(seed).checkpoint
+
+
+_INT_COLUMNS = ("seed", "episode", "fell", "jumped", "hit", "n_steps")
+
+
+def read_metrics(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a run's CSV table (metrics.csv, evals.csv, ...) as dicts: ints for the integer
+    columns, floats else, None if empty."""
+    rows: list[dict[str, Any]] = []
+    with Path(path).open(newline="") as f:
+        for raw in csv.DictReader(f):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if v is None or v == "":
+                    row[k] = None
+                elif k in _INT_COLUMNS:
+                    row[k] = int(v)
+                else:
+                    try:
+                        row[k] = float(v)
+                    except ValueError:
+                        row[k] = v
+            rows.append(row)
+    return rows
+
+
+def _read_json(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+@dataclass(frozen=True)
+class SeedFolder:
+    """``OUT/seed_N``: one seed's checkpoints, tables and evaluations."""
+
+    path: Path
+    seed: int
+
+    checkpoint = property(lambda self: self.path / "checkpoint.npz")
+    best = property(lambda self: self.path / "best.npz")  # the best standing play
+    averaged = property(lambda self: self.path / "averaged.npz")  # the tail average
+    metrics_csv = property(lambda self: self.path / "metrics.csv")  # one row per episode
+    evals_csv = property(lambda self: self.path / "evals.csv")  # the deterministic plays
+    worlds_csv = property(lambda self: self.path / "worlds.csv")  # plays in drawn worlds
+    final_eval_json = property(lambda self: self.path / "final_eval.json")
+    best_eval_json = property(lambda self: self.path / "best_eval.json")
+    averaged_eval_json = property(lambda self: self.path / "averaged_eval.json")
+
+    def policy(self, name: str) -> Path:
+        """The policy file ``name`` (``checkpoint.npz``, ``best.npz``, ``averaged.npz``)."""
+        return self.path / name
+
+    def final_eval(self) -> dict[str, Any]:
+        """The final evaluation (the deterministic policy's outcome and trajectory)."""
+        return dict(_read_json(self.final_eval_json))
+
+    def evals(self) -> list[dict[str, Any]]:
+        """The rows of evals.csv (none if the seed has no such table)."""
+        return read_metrics(self.evals_csv) if self.evals_csv.is_file() else []
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    """A training run's folder: the one owner of its layout (module docstring)."""
+
+    path: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+
+    config_json = property(lambda self: self.path / "config.json")
+    summary_json = property(lambda self: self.path / "summary.json")
+    baseline_json = property(lambda self: self.path / "baseline.json")
+    metrics_csv = property(lambda self: self.path / "metrics.csv")  # every seed's episodes
+    sittings_jsonl = property(lambda self: self.path / "sittings.jsonl")
+    lock = property(lambda self: self.path / ".lock")
+
+    def seed(self, seed: int) -> SeedFolder:
+        return SeedFolder(self.path / f"seed_{seed}", int(seed))
+
+    # python -m hoapcom.robustness writes beside the run, under robustness/
+    robustness_dir = property(lambda self: self.path / "robustness")
+
+    def robustness_jsonl(self, perturbation: str, policy: str) -> Path:
+        """One perturbation's plays of one policy file (``checkpoint``, ``best``)."""
+        return self.robustness_dir / f"{perturbation}_{policy}.jsonl"
+
+    def held_out_dir(self) -> Path:
+        return self.robustness_dir / "held_out"
+
+    def held_out_json(self, policy: str) -> Path:
+        """The held-out worlds' summary of one policy file."""
+        return self.held_out_dir() / f"{policy}.json"
+
+    def sweep_json(self, policy: str) -> Path:
+        """The one-at-a-time sweep's table of one policy file."""
+        return self.robustness_dir / "sweep" / f"{policy}.json"
+
+    def seed_folders(self) -> list[SeedFolder]:
+        """The ``seed_N`` folders present, by seed."""
+        found = []
+        for p in self.path.glob("seed_*"):
+            tail = p.name[len("seed_") :]
+            if p.is_dir() and tail.isdigit():
+                found.append(SeedFolder(p, int(tail)))
+        return sorted(found, key=lambda f: f.seed)
+
+    def config_dict(self) -> dict[str, Any]:
+        """config.json as written (a dict; :meth:`hoapcom.app.config.RunConfig.from_dict`)."""
+        return dict(_read_json(self.config_json))
+
+    def summary(self) -> dict[str, Any]:
+        return dict(_read_json(self.summary_json))
+
+    def baseline_momentum(self) -> float | None:
+        """The hold baseline's momentum [kg m/s] (None: not played yet)."""
+        if not self.baseline_json.is_file():
+            return None
+        m = _read_json(self.baseline_json)["outcome"]["momentum"]
+        return None if m is None else float(m)
+
+    def metrics(self) -> list[dict[str, Any]]:
+        """The merged metrics.csv (none if it is not written yet)."""
+        return read_metrics(self.metrics_csv) if self.metrics_csv.is_file() else []
+
+    def seed_metrics(self, seed: int) -> list[dict[str, Any]]:
+        """The seed's training episodes: seed_N/metrics.csv, or its rows of the merged table
+        (a committed run folder may keep only the merged one)."""
+        own = self.seed(seed).metrics_csv
+        if own.is_file():
+            return read_metrics(own)
+        return [r for r in self.metrics() if int(r["seed"]) == seed]
 
 
 def fmt_cell(v: Any) -> str:

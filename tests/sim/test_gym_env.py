@@ -170,3 +170,23 @@ def test_async_vector_envs_step_as_single_envs_bit_for_bit() -> None:
         finally:
             e.close()
     assert vec[-1][2].all() and not vec[-2][2].any()  # both end at 1.6 s, on the 22nd step
+
+
+def test_random_actions_end_episodes_and_never_raise() -> None:
+    """A random policy (what an RL user starts with): a balance QP the actions make infeasible
+    ends the episode as a fall, with the fall penalty, instead of an exception."""
+    env = gym.make("hoapcom/Punch-v0", task=TaskConfig(recovery_time=1.0), normalize_actions=True)
+    try:
+        env.action_space.seed(1)
+        env.reset(seed=1)  # with these actions the balance QP loses its solution
+        done, steps, info, reward = False, 0, {}, 0.0
+        while not done:
+            _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            done, steps = terminated or truncated, steps + 1
+        assert info["reason"] == "fell" and info["outcome"]["fell"]
+        assert reward == TaskConfig().jump_penalty and steps < 80
+        env.reset(seed=2)  # and the env goes on
+        _, _, terminated, _, _ = env.step(np.zeros(1))
+        assert not terminated
+    finally:
+        env.close()

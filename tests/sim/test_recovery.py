@@ -86,7 +86,7 @@ def test_recovery_is_off_by_default() -> None:
     assert TaskConfig().recovery_time == 0.0
 
 
-def test_a_balance_qp_failure_in_the_stand_is_a_fall_and_in_the_episode_an_error(
+def test_a_balance_qp_failure_is_a_fall_in_the_stand_and_in_the_episode(
     envs, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _, stand = envs
@@ -104,5 +104,7 @@ def test_a_balance_qp_failure_in_the_stand_is_a_fall_and_in_the_episode_an_error
     _, out = run_episode(stand, HoldPolicy())
     assert out.fell and out.fell_in_recovery and out.sim_seconds == pytest.approx(4.7, abs=0.006)
     monkeypatch.setattr(stand.controller, "tick", failing_after(4.0))
-    with pytest.raises(NoSolutionFound):
-        run_episode(stand, HoldPolicy())
+    transitions, out = run_episode(stand, HoldPolicy())
+    assert out.fell and not out.fell_in_recovery
+    assert out.sim_seconds == pytest.approx(4.0, abs=0.006)
+    assert transitions[-1].done and transitions[-1].reward == stand.task.jump_penalty
