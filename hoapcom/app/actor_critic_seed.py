@@ -124,7 +124,7 @@ def _save(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
     path = RunFolder(out).seed(seed).final_eval_json
-    return read_play_record(path, episode, config.sim_dict()) is not None
+    return read_play_record(path, episode, config.play_settings()) is not None
 
 
 def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
@@ -224,7 +224,7 @@ def train_actor_critic_seed(
                     "outcome": o,
                     "trajectory": traj,
                     "state_x_range_m": list(config.state_x_range_m),
-                    "sim": config.sim_dict(),
+                    **config.play_settings(),
                 }
                 write_json_atomic(own.final_eval_json, finite_json(record))
             rec = SeedRecord(

@@ -210,10 +210,11 @@ class RunConfig(Config):
         except SimConfigError as exc:
             raise RunConfigError(str(exc), field="task.learning_dt") from None
 
-    def sim_dict(self) -> dict[str, Any]:
-        """The world's and the task's fields in one flat dict: what a play record stores as its
-        ``sim`` (final_eval.json, baseline.json; the layout older run folders wrote)."""
-        return {**self.world.to_dict(), **self.task.to_dict()}
+    def play_settings(self) -> dict[str, Any]:
+        """``{"world": ..., "task": ...}``: the settings a play record stores beside its
+        outcome (final_eval.json, baseline.json, ...), to tell whether it is still current
+        (:func:`hoapcom.app.run_folder.same_play_settings`)."""
+        return {"world": self.world.to_dict(), "task": self.task.to_dict()}
 
     # ------------------------------------------------------------------------------ dicts
     def run_dict(self) -> dict[str, Any]:

@@ -188,7 +188,7 @@ def _append(path: Path, rows: list[list[Any]]) -> None:
 def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether final_eval.json is there for this episode count and these settings."""
     path = RunFolder(out).seed(seed).final_eval_json
-    d = read_play_record(path, episode, config.sim_dict())
+    d = read_play_record(path, episode, config.play_settings())
     return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
 
 
@@ -216,7 +216,7 @@ def _final_eval(
         "outcome": play.outcome,
         "trajectory": play.trajectory,
         "state_x_range_m": list(config.state_x_range_m),
-        "sim": config.sim_dict(),
+        **config.play_settings(),
     }
     paper = paper_rule_config(config)
     if paper is not None:
@@ -226,7 +226,7 @@ def _final_eval(
         finally:
             ex.close()
         record["paper_rule"] = {
-            "sim_changes": dict(PAPER_RULE),
+            "task_changes": dict(PAPER_RULE),
             "outcome": p.outcome,
             "trajectory": p.trajectory,
         }

@@ -85,7 +85,7 @@ def play_baseline(job: Job, report: Report) -> None:
                 "policy": "hold",
                 "outcome": o,
                 "trajectory": traj,
-                "sim": config.sim_dict(),
+                **config.play_settings(),
                 "balance": config.to_dict()["balance"],
             }
         ),

@@ -365,17 +365,29 @@ def plain_values(d: dict[str, Any]) -> dict[str, Any]:
     return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
 
 
-def read_play_record(path: Path, episode: int, sim: dict[str, Any]) -> dict[str, Any] | None:
+def same_play_settings(record: dict[str, Any], settings: dict[str, Any]) -> bool:
+    """Whether a play record was played with ``settings`` (``RunConfig.play_settings()``).
+
+    A record written before the world and the task had their own sections keeps both merged
+    under ``sim``; it is compared merged.
+    """
+    want = json.loads(json.dumps(settings))
+    if "world" in record or "task" in record:
+        return record.get("world") == want["world"] and record.get("task") == want["task"]
+    return record.get("sim") == {**want["world"], **want["task"]}
+
+
+def read_play_record(path: Path, episode: int, settings: dict[str, Any]) -> dict[str, Any] | None:
     """A play's JSON written by a run (final_eval.json, averaged_eval.json), or None if it is
-    missing, unreadable, or for another episode count or other sim settings (``sim``: the
-    run's ``RunConfig.sim_dict()``)."""
+    missing, unreadable, or for another episode count or other world or task settings
+    (``settings``: the run's ``RunConfig.play_settings()``)."""
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
     if not isinstance(d, dict) or d.get("episode") != episode:
         return None
-    return d if d.get("sim") == json.loads(json.dumps(sim)) else None
+    return d if same_play_settings(d, settings) else None
 
 
 @contextlib.contextmanager

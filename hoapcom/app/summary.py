@@ -99,8 +99,8 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
             "fall_or_jump_after_last_step_share": late / n_ep if n_ep else None,
             "fall_or_jump_after_last_step_share_definition": "share of all training episodes "
             "ended by a fall or a jump with every learning step played (n_steps = "
-            "(sim.episode_length - sim.policy_start) / sim.learning_dt): in the stand after the "
-            "episode (sim.recovery_time > 0) or within the last learning step",
+            "(task.episode_length - task.policy_start) / task.learning_dt): in the stand after the "
+            "episode (task.recovery_time > 0) or within the last learning step",
             "final_policy_falls": sum(bool(learned[s]["fell"]) for s in config.seeds),
             "final_policy_jumps": sum(bool(learned[s]["jumped"]) for s in config.seeds),
             "final_policy_zmp_margin_min": min(

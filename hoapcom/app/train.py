@@ -91,6 +91,7 @@ from hoapcom.app.run_folder import (
     flock,
     machine_info,
     merge_metrics,
+    same_play_settings,
     seed_dir,
     write_json_atomic,
 )
@@ -227,10 +228,8 @@ def _baseline_done(out: Path, config: RunConfig) -> bool:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
         return False
-    want = json.loads(
-        json.dumps({"sim": config.sim_dict(), "balance": config.to_dict()["balance"]})
-    )
-    return d.get("sim") == want["sim"] and d.get("balance") == want["balance"]
+    balance = json.loads(json.dumps(config.to_dict()["balance"]))
+    return same_play_settings(d, config.play_settings()) and d.get("balance") == balance
 
 
 def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[str]:

@@ -187,7 +187,7 @@ def test_an_older_run_folders_sim_section_reads_as_world_and_task(tmp_path: Path
     c = load_run_config(f)
     assert c.task.recovery_time == 1.0 and c.world.pd_kp == 250.0
     assert load_run_config(None, ["sim.max_foot_tilt_deg=2"]).task.max_foot_tilt_deg == 2.0
-    assert c.sim_dict() == {**c.world.to_dict(), **c.task.to_dict()}
+    assert c.play_settings() == {"world": c.world.to_dict(), "task": c.task.to_dict()}
 
 
 def test_every_field_is_documented() -> None:

@@ -29,3 +29,18 @@ def test_eval_columns_keep_the_first_version_as_a_subset() -> None:
     assert set(first) <= set(EVAL_COLUMNS)
     (row,) = table_rows({"columns": list(first), "rows": [list(first)]}, EVAL_COLUMNS)
     assert row == [c if c in first else None for c in EVAL_COLUMNS]
+
+
+def test_play_records_of_both_layouts_are_recognised() -> None:
+    """Records store the world and the task apart; older run folders kept them merged as
+    ``sim``, and stay readable (resume, replays) without being rewritten."""
+    from hoapcom.app.config import RunConfig
+    from hoapcom.app.run_folder import same_play_settings
+
+    c = RunConfig()
+    new = {"episode": 3, **c.play_settings()}
+    old = {"episode": 3, "sim": {**c.world.to_dict(), **c.task.to_dict()}}
+    assert same_play_settings(new, c.play_settings())
+    assert same_play_settings(old, c.play_settings())
+    other = c.replace(task=c.task.replace(recovery_time=0.5)).play_settings()
+    assert not same_play_settings(new, other) and not same_play_settings(old, other)

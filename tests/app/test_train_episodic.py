@@ -123,11 +123,11 @@ def test_run_folder_of_an_episodic_learner(run_1w: Path) -> None:
     assert np.abs(ck.learner_state["theta"]).max() > 0.0  # the mean moved
     final = json.loads((run_1w / "seed_0" / "final_eval.json").read_text())
     assert final["episode"] == POP * GENS
-    assert final["sim"]["recovery_time"] == 0.5
+    assert final["task"]["recovery_time"] == 0.5 and "sim" not in final
     # the paper's rule: no stand, no heel rule; the momentum is the episode's either way
     assert "paper_rule" in final
     paper = final["paper_rule"]
-    assert paper["sim_changes"] == {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
+    assert paper["task_changes"] == {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
     if not final["outcome"]["fell"]:
         assert paper["outcome"]["momentum"] == final["outcome"]["momentum"]
     s = json.loads((run_1w / "summary.json").read_text())

@@ -11,7 +11,7 @@ its ``E`` episodes also gets
   the episode count and the generator stay the final learner's: only theta acts in a
   deterministic play);
 - ``seed_N/averaged_eval.json``: that policy's deterministic outcome (the stand after the
-  episode included when ``sim.recovery_time > 0``) and trajectory, the averaged episodes and
+  episode included when ``task.recovery_time > 0``) and trajectory, the averaged episodes and
   the rule.
 
 The policy mean is linear in theta (``mu = theta^T phi``), so the averaged policy's action at
@@ -120,7 +120,7 @@ def write_averaged_eval(
             "rule": AVERAGE_RULE,
             "outcome": outcome,
             "trajectory": trajectory,
-            "sim": config.sim_dict(),
+            **config.play_settings(),
         },
     )
 
@@ -139,7 +139,7 @@ def averaged_eval_done(out: Path, seed: int, episode: int, config: RunConfig) ->
     True when the run keeps no averaged policy)."""
     if not tail_applies(config):
         return True
-    d = read_play_record(averaged_eval_path(out, seed), episode, config.sim_dict())
+    d = read_play_record(averaged_eval_path(out, seed), episode, config.play_settings())
     return (
         d is not None
         and d.get("average_tail") == config.average_tail

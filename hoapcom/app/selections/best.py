@@ -38,7 +38,7 @@ from hoapcom.app.selections.base import SeedRecord, Selection
 BEST_SELECTION = (
     "the periodic deterministic evaluation (run.eval_every) with the largest ball momentum "
     "among those that neither fell nor jumped (the stand after the episode included when "
-    "sim.recovery_time > 0); the earliest on a tie; only evaluations whose learner state was "
+    "task.recovery_time > 0); the earliest on a tie; only evaluations whose learner state was "
     "kept (a checkpoint of the older format, without eval_learners, kept none, except the "
     "evaluation at its own episode, which played the checkpointed learner)"
 )
@@ -46,7 +46,7 @@ BEST_SELECTION = (
 BEST_PLAY_SELECTION = (
     "the deterministic play of the training (every candidate and every generation's mean) with "
     "the largest ball momentum among those that neither fell nor jumped (the stand after the "
-    "episode included when sim.recovery_time > 0, a heel lift above sim.max_foot_tilt_deg a "
+    "episode included when task.recovery_time > 0, a heel lift above task.max_foot_tilt_deg a "
     "fall); the earliest on a tie. The simulation is deterministic: best.npz replays that play "
     "bit for bit"
 )
