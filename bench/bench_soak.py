@@ -49,7 +49,7 @@ from hoapcom.sim.config import TaskConfig  # noqa: E402
 from hoapcom.sim.episode import PunchEnv, run_episode  # noqa: E402
 from hoapcom.sim.policies import HoldPolicy  # noqa: E402
 
-from hoapcom.app.figures import save_figure  # noqa: E402
+from hoapcom.app.plotting import save_figure  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SHORT = {"punch_start": 1.0, "episode_length": 1.6, "reward_time_offset": 0.5}

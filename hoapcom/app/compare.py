@@ -31,14 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.app.analysis import moving_average
 from hoapcom.app.config import RunConfig
-from hoapcom.app.figures import (
-    average_label,
-    integer_ticks,
-    moving_average,
-    plot_window,
-    save_figure,
-)
+from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder
 from hoapcom.app.summary import RATIO_MILESTONES
 
@@ -252,7 +247,7 @@ def plot_curves(
 
     Episodic learners: the mean policy, played every generation. The actor-critic: the moving
     average of its training episodes (the paper's Fig. 4 curve; ``window``, default the run's
-    ``moving_average_window``, as :func:`~hoapcom.app.figures.plot_window` adapts it to the
+    ``moving_average_window``, as :func:`~hoapcom.app.plotting.plot_window` adapts it to the
     run's length), with its deterministic evaluations as markers where the run kept some.
     Returns the PNG (300 dpi) and the PDF.
     """

@@ -15,12 +15,9 @@ Every figure is written twice with the same stem (:func:`save_figure`): a PDF (v
 paper) and a 300-dpi PNG; the functions return the PNG's path. Axis labels carry physical units;
 titles say what is drawn (which paper figure a plot reproduces is said in the docs' captions).
 
-Also the curve arithmetic shared with ``hoapcom.train``: :func:`moving_average` and
-:func:`episodes_to_converge` (definition in its docstring).
-
-Longer than 400 lines: four kinds of figure (the learning curve, the mean policy's
-curve, the policy map, an episode's trajectory) share the run-folder readers and the
-plotting set-up.
+The curve arithmetic (moving averages, episodes to converge) is in :mod:`hoapcom.app.analysis`,
+the figure writer and the axis helpers in :mod:`hoapcom.app.plotting`, the run folder's files
+in :mod:`hoapcom.app.run_folder`.
 """
 
 from __future__ import annotations
@@ -33,148 +30,23 @@ from typing import Any
 
 import numpy as np
 
-from hoapcom.app.plotting import pyplot
+from hoapcom.app.analysis import moving_average, seed_curves
+from hoapcom.app.plotting import (
+    average_label,
+    integer_ticks,
+    plot_window,
+    pyplot,
+    save_figure,
+)
 from hoapcom.app.run_folder import RunFolder
 
 __all__ = [
-    "CONVERGENCE_DEFINITION",
-    "PNG_DPI",
-    "average_label",
-    "episodes_to_converge",
-    "integer_ticks",
     "make_run_figures",
-    "moving_average",
     "plot_learning_curve",
     "plot_policy_curve",
     "plot_policy_map",
     "plot_trajectory",
-    "plot_window",
-    "save_figure",
-    "seed_curves",
 ]
-
-#: resolution of the PNG copy of every figure (the PDF is vector)
-PNG_DPI = 300
-
-CONVERGENCE_DEFINITION = (
-    "first episode (1-based count) at which the trailing {window}-episode moving average of the "
-    "ball momentum, averaged over seeds, has covered {fraction:.0%} of its rise from the first "
-    "full window to the last: MA(e) >= MA_first + {fraction} (MA_last - MA_first); null if "
-    "MA_last <= MA_first (no rise)"
-)
-
-
-def moving_average(x: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average: ``m[e] = mean(x[max(0, e - window + 1) : e + 1])``.
-
-    Same length as x; the first ``window - 1`` entries average over the episodes so far.
-    NaN entries are ignored (a window of only NaN gives NaN).
-    """
-    a = np.asarray(x, dtype=float)
-    if a.ndim != 1:
-        raise ValueError(f"moving_average needs a 1-D series, got shape {a.shape}")
-    if window < 1:
-        raise ValueError(f"window must be >= 1, got {window}")
-    valid = np.isfinite(a)
-    cs = np.concatenate([[0.0], np.cumsum(np.where(valid, a, 0.0))])
-    cn = np.concatenate([[0], np.cumsum(valid)])
-    idx = np.arange(a.size)
-    lo = np.maximum(0, idx - window + 1)
-    n = cn[idx + 1] - cn[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, (cs[idx + 1] - cs[lo]) / np.maximum(n, 1), np.nan)
-
-
-def episodes_to_converge(
-    curve: Sequence[float] | np.ndarray, window: int = 50, fraction: float = 0.95
-) -> int | None:
-    """Episodes needed to converge, per :data:`CONVERGENCE_DEFINITION`.
-
-    ``curve`` is the per-episode ball momentum (the mean over seeds for the run's number).
-    With ``m = moving_average(curve, window)``, ``w = min(window, len(curve))``,
-    ``start = m[w - 1]`` (the first full window: the initial policy's level) and
-    ``final = m[-1]`` (the last window: the learned level), returns ``e + 1`` for the first
-    ``e >= w - 1`` with ``m[e] >= start + fraction (final - start)``; None if
-    ``final <= start`` (nothing was learned) or the curve is empty.
-
-    Relative to the rise rather than to ``fraction * final``: the initial policy already
-    punches at the baseline's momentum, so "95 % of the final value" would be met at once.
-    """
-    a = np.asarray(curve, dtype=float)
-    if a.size == 0:
-        return None
-    m = moving_average(a, window)
-    w = min(window, a.size)
-    start, final = m[w - 1], m[-1]
-    if not (math.isfinite(start) and math.isfinite(final)):
-        return None
-    if final - start <= 1e-9 * (abs(start) + abs(final)):  # no rise (beyond rounding)
-        return None
-    target = start + fraction * (final - start)
-    hits = np.nonzero(m[w - 1 :] >= target)[0]
-    return int(hits[0] + w) if hits.size else None
-
-
-def seed_curves(
-    rows: Sequence[Mapping[str, Any]], key: str = "momentum"
-) -> tuple[list[int], np.ndarray]:
-    """Per-seed series of ``key`` by episode: (seeds, array (n_seeds, n_episodes)).
-
-    Series are cut to the shortest seed's length (so the mean over seeds is well defined).
-    """
-    by_seed: dict[int, dict[int, float]] = {}
-    for r in rows:
-        v = r.get(key)
-        by_seed.setdefault(int(r["seed"]), {})[int(r["episode"])] = (
-            math.nan if v is None else float(v)
-        )
-    seeds = sorted(by_seed)
-    if not seeds:
-        return [], np.zeros((0, 0))
-    n = min(len(d) for d in by_seed.values())
-    arr = np.full((len(seeds), n), np.nan)
-    for i, s in enumerate(seeds):
-        d = by_seed[s]
-        arr[i] = [d.get(e, math.nan) for e in range(n)]
-    return seeds, arr
-
-
-# ------------------------------------------------------------------------------ plots
-def save_figure(fig: Any, path: str | Path) -> tuple[Path, Path]:
-    """Write ``fig`` as ``STEM.png`` (:data:`PNG_DPI`) and ``STEM.pdf``; returns (png, pdf).
-
-    ``path`` may end in ``.png`` or ``.pdf`` (either gives the stem) or be the stem itself.
-    The folder is created; the figure is not closed.
-    """
-    path = Path(path)
-    stem = path.with_suffix("") if path.suffix.lower() in (".png", ".pdf") else path
-    png, pdf = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=PNG_DPI)
-    fig.savefig(pdf)
-    return png, pdf
-
-
-def integer_ticks(axis: Any) -> None:
-    """Ticks on whole numbers only (episodes, generations) on a matplotlib ``axis``."""
-    from matplotlib.ticker import MaxNLocator
-
-    axis.set_major_locator(MaxNLocator(integer=True))
-
-
-def plot_window(window: int, n_episodes: int) -> int:
-    """The moving-average window a curve of ``n_episodes`` is drawn with.
-
-    ``window`` (the run's ``moving_average_window``), but at most a quarter of the run so that
-    the curve keeps its shape; 1 (the raw episodes, no average) when that is below 2.
-    """
-    w = min(int(window), int(n_episodes) // 4)
-    return w if w >= 2 else 1
-
-
-def average_label(window: int) -> str:
-    """What a curve drawn with :func:`plot_window`'s ``window`` shows, for a title."""
-    return "per episode" if window <= 1 else f"{window}-episode moving average"
 
 
 def plot_learning_curve(

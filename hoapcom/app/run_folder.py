@@ -11,6 +11,10 @@ run-level errors every part of the training job shares. Every file is written th
 :func:`write_bytes_atomic` (a temporary file in the same folder, fsync,
 rename): a kill leaves the old file or the new one, never a part of one. The seed checkpoints
 are read and written in :mod:`hoapcom.app.checkpoints`.
+
+Longer than 400 lines: the one owner of a run folder (its layout, tables, play records, the
+writer, the lock and the sittings), kept together so that no other module builds a path or
+writes a file of its own.
 """
 
 from __future__ import annotations

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from hoapcom.app.analysis import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
-from hoapcom.app.figures import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,

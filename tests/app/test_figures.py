@@ -76,20 +76,20 @@ def _rows(n: int, seeds: tuple[int, ...] = (0, 1)) -> list[dict[str, Any]]:
 
 
 def test_plot_window_adapts_to_the_run_length() -> None:
-    assert figures.plot_window(50, 4) == 1  # raw episodes
-    assert figures.plot_window(50, 8) == 2
-    assert figures.plot_window(50, 100) == 25
-    assert figures.plot_window(50, 3000) == 50
-    assert figures.plot_window(1, 3000) == 1
-    assert figures.average_label(1) == "per episode"
-    assert figures.average_label(50) == "50-episode moving average"
+    assert plotting.plot_window(50, 4) == 1  # raw episodes
+    assert plotting.plot_window(50, 8) == 2
+    assert plotting.plot_window(50, 100) == 25
+    assert plotting.plot_window(50, 3000) == 50
+    assert plotting.plot_window(1, 3000) == 1
+    assert plotting.average_label(1) == "per episode"
+    assert plotting.average_label(50) == "50-episode moving average"
 
 
 def test_save_figure_writes_pdf_and_300_dpi_png_of_one_stem(tmp_path: Path) -> None:
     plt = plotting.pyplot()
     fig, _ = plt.subplots()
     for given in ("a.png", "a.pdf", "a"):
-        png, pdf = figures.save_figure(fig, tmp_path / "sub" / given)
+        png, pdf = plotting.save_figure(fig, tmp_path / "sub" / given)
         assert (png.name, pdf.name) == ("a.png", "a.pdf")
         assert png.read_bytes()[:8] == PNG_MAGIC and pdf.read_bytes()[:5] == b"%PDF-"
     plt.close(fig)

@@ -419,7 +419,7 @@ def test_learning_curve_marks_only_the_seeds_it_draws(
 
 
 def test_moving_average_and_episodes_to_converge() -> None:
-    from hoapcom.app.figures import episodes_to_converge, moving_average
+    from hoapcom.app.analysis import episodes_to_converge, moving_average
 
     np.testing.assert_allclose(moving_average([1, 2, 3, 4, 5], 2), [1, 1.5, 2.5, 3.5, 4.5])
     np.testing.assert_allclose(moving_average([1, np.nan, 3], 3), [1, 1, 2])
