@@ -101,6 +101,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
         self.normalize_actions = bool(normalize_actions)
         self._scale = self.action_bound if self.normalize_actions else 1.0
         box = 1.0 if self.normalize_actions else self.action_bound
+        self._box = box  # the action bound (1, or the physical bound in m/s)
         self.action_space = spaces.Box(-box, box, shape=(1,), dtype=np.float64)
         t_max = self.task.episode_length + self._env.control_dt
         self.observation_space = spaces.Box(
@@ -138,7 +139,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         v = float(a.reshape(()))
         if math.isfinite(v):
-            box = float(self.action_space.high[0])
+            box = float(self._box)
             v = min(max(v, -box), box) * self._scale
         # a NaN or inf goes through: PunchEnv raises PolicyError naming the time
         obs, reward, done, info = self.punch_env.step(v)

@@ -104,7 +104,7 @@ def merge_fixed_links(root: ET.Element) -> tuple[ET.Element, FrameMap]:
     Raises ValueError when a fixed joint names a link the file does not have.
     """
     root = ET.fromstring(ET.tostring(root))
-    links = {link.get("name"): link for link in root.findall("link")}
+    links = {str(link.get("name")): link for link in root.findall("link")}
     frames: dict[str, tuple[str, pin.SE3]] = {n: (n, pin.SE3.Identity()) for n in links}
     while True:
         fixed = [j for j in root.findall("joint") if j.get("type") == "fixed"]
@@ -114,7 +114,7 @@ def merge_fixed_links(root: ET.Element) -> tuple[ET.Element, FrameMap]:
         parent_el, child_el = joint.find("parent"), joint.find("child")
         parent = parent_el.get("link") if parent_el is not None else None
         child = child_el.get("link") if child_el is not None else None
-        if parent not in links or child not in links:
+        if parent is None or child is None or parent not in links or child not in links:
             raise ValueError(
                 f"fixed joint {joint.get('name')!r} joins {parent!r} to {child!r}: the URDF has "
                 "no such link"
