@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 from hoapcom.sim.errors import SimError
+from hoapcom.sim.files import atomic_path
 
 if TYPE_CHECKING:
     from hoapcom.sim.trace import RecordedEpisode
@@ -132,8 +133,6 @@ def replay_html(
             proc.kill()
             proc.wait()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(html, encoding="utf-8")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(html, encoding="utf-8")
     return path

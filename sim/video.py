@@ -13,6 +13,7 @@ The encoding uses ``imageio`` with ``imageio-ffmpeg`` (``pip install "hoapcom[vi
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from hoapcom.sim.errors import SimError
+from hoapcom.sim.files import atomic_path
 from hoapcom.sim.render import Camera, render_rgb
 from hoapcom.sim.trace import MonitorRecord, TickRecord
 
@@ -68,6 +70,7 @@ class FrameGrabber:
     camera: Camera | None = None
     label: str = ""
     ball_mass: float = 0.1  # kg
+    shadow: bool = True  # TinyRenderer's shadow pass: about half of a frame's cost
     frames: list[np.ndarray] = field(default_factory=list)
     times: list[float] = field(default_factory=list)
     _t_first: float | None = None
@@ -97,12 +100,13 @@ class FrameGrabber:
         if record.t < due - 1e-6:
             return
         momentum = self.ball_mass * float(np.linalg.norm(record.ball_velocity))
-        img = render_rgb(env.world, self.width, self.height, self.camera)
+        img = render_rgb(env.world, self.width, self.height, self.camera, shadow=self.shadow)
         text = f"t = {record.t:5.2f} s    ball {momentum:.3f} kg m/s"
         self.frames.append(_with_band(img, [self.label, text] if self.label else [text]))
         self.times.append(record.t)
 
 
+@functools.lru_cache(maxsize=4)
 def _font(size: int):  # type: ignore[no-untyped-def]
     from PIL import ImageFont
 
@@ -159,7 +163,9 @@ def _check_frames(frames: Sequence[np.ndarray]) -> None:
 
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> Path:
-    """Encode ``frames`` as an H.264 MP4 at ``fps`` frames per second; returns the path."""
+    """Encode ``frames`` as an H.264 MP4 at ``fps`` frames per second; returns the path.
+
+    Written to a temporary file first: nothing half-written is left under ``path``."""
     _check_frames(frames)
     iio = _imageio()
     try:
@@ -167,18 +173,20 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> P
     except ImportError:
         raise VideoError(f"an MP4 needs imageio-ffmpeg: {VIDEO_EXTRA}") from None
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with iio.get_writer(
-        path,
-        format="FFMPEG",
-        mode="I",
-        fps=fps,
-        codec="libx264",
-        quality=7,
-        pixelformat="yuv420p",
-        macro_block_size=2,
-        ffmpeg_log_level="error",
-    ) as writer:
+    with (
+        atomic_path(path) as tmp,
+        iio.get_writer(
+            tmp,
+            format="FFMPEG",
+            mode="I",
+            fps=fps,
+            codec="libx264",
+            quality=7,
+            pixelformat="yuv420p",
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+        ) as writer,
+    ):
         for f in frames:
             writer.append_data(f)
     return path
@@ -204,6 +212,6 @@ def write_gif(
         lanczos = Image.Resampling.LANCZOS
         picked = [np.asarray(Image.fromarray(f).resize(size, lanczos)) for f in picked]
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    iio.mimwrite(path, picked, format="GIF", duration=1000.0 * every / fps, loop=0)
+    with atomic_path(path) as tmp:
+        iio.mimwrite(tmp, picked, format="GIF", duration=1000.0 * every / fps, loop=0)
     return path

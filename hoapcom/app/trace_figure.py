@@ -16,11 +16,13 @@ A dashed line marks the episode's end, after which the stand (``task.recovery_ti
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
+from hoapcom.app.run_folder import write_bytes_atomic
 from hoapcom.sim.trace import RecordedEpisode
 
 __all__ = ["plot_traces", "trace_verdict"]
@@ -119,6 +121,8 @@ def plot_traces(recorded: RecordedEpisode, path: str | Path, title: str = "") ->
     stem = Path(path).with_suffix("")
     stem.parent.mkdir(parents=True, exist_ok=True)
     pdf, png = stem.with_suffix(".pdf"), stem.with_suffix(".png")
-    fig.savefig(pdf)
-    fig.savefig(png, dpi=300)
+    for target, dpi in ((pdf, None), (png, 300)):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=target.suffix[1:], dpi=dpi)
+        write_bytes_atomic(target, buf.getvalue())  # whole or not at all
     return pdf, png

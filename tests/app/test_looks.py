@@ -94,3 +94,37 @@ def test_labels_name_the_policy() -> None:
     assert policy_label("constant:0.05@3.0-4.0", None) == "constant 0.05 m/s, 3.0-4.0"
     with pytest.raises(LookError, match="1-100"):
         LookRequest(video=True, fps=0.5).check()
+
+
+def test_a_folder_in_the_way_or_a_full_disk_leaves_no_half_written_file(
+    tmp_path: Path, capsys: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "e"
+    (out / "video.mp4").mkdir(parents=True)  # a folder where the video goes
+    args = ["--policy", "hold", "--out", str(out), *SHORT, "--video", "--fps", "5"]
+    assert main(args) == 3
+    assert "cannot write to --out" in capsys.readouterr().err
+    assert (out / "video.mp4").is_dir() and not list(out.glob(".video*"))
+
+    import imageio.v2 as iio2
+
+    real = iio2.get_writer
+
+    class Full:
+        def __init__(self, *a: Any, **k: Any) -> None:
+            self.w = real(*a, **k)
+
+        def __enter__(self) -> Full:
+            return self
+
+        def __exit__(self, *exc: Any) -> None:
+            self.w.close()
+
+        def append_data(self, frame: Any) -> None:
+            raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(iio2, "get_writer", Full)
+    out2 = tmp_path / "f"
+    assert main(["--policy", "hold", "--out", str(out2), *SHORT, "--video", "--fps", "5"]) == 3
+    assert "No space left on device" in capsys.readouterr().err
+    assert not (out2 / "video.mp4").exists() and not list(out2.glob(".video*"))
