@@ -24,6 +24,15 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def _seed_rows(run: Path, seed: int) -> list[dict[str, str]]:
+    """The seed's training episodes: its own table, or its rows of the run's merged one (a
+    committed run keeps only the merged table)."""
+    own = run / f"seed_{seed}" / "metrics.csv"
+    if own.is_file():
+        return _rows(own)
+    return [r for r in _rows(run / "metrics.csv") if r["seed"] == str(seed)]
+
+
 def _stood(r: dict[str, str]) -> bool:
     return r["fell"] == "0" and r["jumped"] == "0" and r["momentum"] not in ("", "nan")
 
@@ -36,7 +45,7 @@ def block_stats(run: Path, block: int) -> dict[str, list[dict[str, float | int]]
     out: dict[str, list[dict[str, float | int]]] = {}
     for seed in config["run"]["seeds"]:
         evals = _rows(run / f"seed_{seed}" / "evals.csv")
-        cands = _rows(run / f"seed_{seed}" / "metrics.csv")
+        cands = _seed_rows(run, seed)
         rows = []
         for g0 in range(0, len(evals), block):
             mean = [float(r["momentum"]) / hold for r in evals[g0 : g0 + block] if _stood(r)]

@@ -37,8 +37,9 @@ def _stood(outcome: dict[str, Any]) -> bool:
 
 def fall_causes(run: Path, seed: int, population: int, tail: int, tilt_limit: float) -> dict:
     """Over the last ``tail`` generations: the share that fell, and of those, by the heel rule."""
-    with (run / f"seed_{seed}" / "metrics.csv").open(newline="") as f:
-        rows = list(csv.DictReader(f))[-tail * population :]
+    own = run / f"seed_{seed}" / "metrics.csv"  # a committed run keeps only the merged table
+    with (own if own.is_file() else run / "metrics.csv").open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["seed"] == str(seed)][-tail * population :]
     fell = [r for r in rows if r["fell"] == "1" or r["jumped"] == "1"]
     by_tilt = [r for r in fell if float(r["foot_tilt_max_deg"]) > tilt_limit]
     return {

@@ -28,7 +28,7 @@ from hoapcom.sim.episode import Outcome
 from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
-from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.sources import load_run_config
 
 from .test_run_folder import FIRST_EVAL_COLUMNS
@@ -573,7 +573,8 @@ def test_paper_defaults_reproduce_the_committed_reproduction(tmp_path: Path) -> 
     n = 3
     cfg = load_run_config(None, [f"run.episodes={n}", "run.seeds=[0]", "run.snapshot_times=[]"])
     train.run_training(cfg, tmp_path / "a", progress=False, evaluate=False)
-    committed = _rows(REPO / "docs" / "results" / "paper" / "seed_0" / "metrics.csv")[:n]
+    merged = _rows(REPO / "docs" / "results" / "paper" / "metrics.csv")
+    committed = [r for r in merged if r["seed"] == "0"][:n]
     rows = _rows(tmp_path / "a" / "metrics.csv")
     if rows == committed:
         return
