@@ -32,7 +32,12 @@ import qpsolvers
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import time_calls  # noqa: E402
 
-from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds  # noqa: E402
+from hoapcom.control.redundancy import (  # noqa: E402
+    RedundancyConfig,
+    RedundancySolver,
+    TaskData,
+    velocity_bounds,
+)
 
 N, M, K = 21, 12, 3
 RIGHT_ARM = np.zeros(N, dtype=bool)
@@ -61,7 +66,7 @@ def _time(fn, calls: int, warmup: int) -> tuple[float, float]:
 def run(calls: int, warmup: int) -> dict:
     p = representative_problem()
     closed = RedundancySolver(RedundancyConfig.from_right_arm_mask(RIGHT_ARM, solver="closed_form"))
-    q_cf = closed.solve(p["J1"], p["v1"], p["J2"], p["v2"])
+    q_cf = closed.solve(TaskData(p["J1"], p["v1"], p["J2"], p["v2"]))
     # active case: bounds at 60 % of the closed form's largest joint speed
     cap = 0.6 * float(np.max(np.abs(q_cf)))
     active = dict(p, lb=np.full(N, -cap), ub=np.full(N, cap))
@@ -70,12 +75,16 @@ def run(calls: int, warmup: int) -> dict:
     def add(name: str, solver: RedundancySolver, prob: dict, case: str) -> None:
         def call() -> None:
             solver.solve(
-                prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"]
+                TaskData(
+                    prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"]
+                )
             )
 
         def build() -> None:
             solver.build_problem(
-                prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"]
+                TaskData(
+                    prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"]
+                )
             )
 
         call()
@@ -85,7 +94,7 @@ def run(calls: int, warmup: int) -> dict:
         med, p95 = _time(call, n_calls, warmup)
         build_med = _time(build, n_calls, warmup)[0] if name != "closed_form" else 0.0
         q = solver.solve(
-            prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"]
+            TaskData(prob["J1"], prob["v1"], prob["J2"], prob["v2"], lb=prob["lb"], ub=prob["ub"])
         )
         rows.append(
             {
@@ -181,11 +190,13 @@ def drifting_ticks(calls: int, warmup: int) -> list[dict]:
             for i, pr in enumerate(seq[: n_calls + warmup]):
                 args = (pr["J1"], pr["v1"], pr["J2"], pr["v2"])
                 t0 = time.perf_counter_ns()
-                q = s.solve(*args, lb=pr["lb"], ub=pr["ub"])
+                q = s.solve(TaskData(*args, lb=pr["lb"], ub=pr["ub"]))
                 dt = (time.perf_counter_ns() - t0) * 1e-3
                 if i >= warmup:
                     times.append(dt)
-                    worst = max(worst, float(np.max(np.abs(q - closed.closed_form(*args)))))
+                    worst = max(
+                        worst, float(np.max(np.abs(q - closed.closed_form(TaskData(*args)))))
+                    )
         rows.append(
             {
                 "solver": name,

@@ -1,20 +1,21 @@
 """The ``python -m hoapcom.<job>`` entry points, in one place.
 
-Each job's module (``hoapcom.train``, ``hoapcom.evaluate``, ...) is two lines that call
-:func:`entry_point`. Run as a script, it pins numpy's BLAS to one thread (the cores belong to
-PyBullet and to the rollout workers) *before* numpy is imported, then runs the job and exits with
-its code; imported, it only hands back the job's ``main``. A job whose optional dependencies
-are not installed (a core-only ``pip install -e .``) stops with a
+Each job's module (``hoapcom.train``, ``hoapcom.evaluate``, ...) imports its command line
+statically (tools can follow it) between two calls: :func:`start_job` first, which, run as a
+script, pins numpy's BLAS to one thread (the cores belong to PyBullet and to the rollout
+workers) *before* numpy is imported; :func:`run_job` last, which, run as a script, runs the job
+and exits with its code. Imported, the module only holds the job's ``main``. A job whose
+optional dependencies are not installed (a core-only ``pip install -e .``) stops with a
 :class:`~hoapcom.app.errors.MissingExtraError` that names the extra to install, exit code 2.
 """
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import NoReturn
 
 from hoapcom.app.errors import MissingExtraError
@@ -39,35 +40,46 @@ JOB_NEEDS = ("pybullet", "matplotlib", "tqdm", "cma")
 EXIT_USAGE = 2
 
 
-def entry_point(app_module: str, caller: str) -> Callable[..., int]:
-    """Return ``app_module.main``; when ``caller == "__main__"`` run it and exit instead."""
-    if caller == "__main__":
-        for var in BLAS_THREAD_VARS:
-            os.environ.setdefault(var, "1")
-        for module in JOB_NEEDS:
-            if importlib.util.find_spec(module) is None:
-                _missing_extra(ModuleNotFoundError(name=module), app_module, caller)
+def start_job(caller: str) -> None:
+    """Called first by a job's module: run as a script (``caller == "__main__"``), pin numpy's
+    BLAS to one thread and check the [train] extra, before anything imports numpy or writes."""
+    if caller != "__main__":
+        return
+    for var in BLAS_THREAD_VARS:
+        os.environ.setdefault(var, "1")
+    for module in JOB_NEEDS:
+        if importlib.util.find_spec(module) is None:
+            _missing_extra(ModuleNotFoundError(name=module), caller)
+
+
+@contextmanager
+def job_imports(caller: str) -> Iterator[None]:
+    """Around a job module's (static) import of its command line: a missing optional module
+    becomes a :class:`MissingExtraError` that names the extra (as a script: printed, exit 2)."""
     try:
-        main: Callable[..., int] = importlib.import_module(app_module).main
+        yield
     except ModuleNotFoundError as exc:
-        _missing_extra(exc, app_module, caller)
-    if caller == "__main__":
-        try:
-            code = main()
-        except ModuleNotFoundError as exc:  # a dependency the job imports when it needs it
-            _missing_extra(exc, app_module, caller)
-        sys.exit(code)
-    return main
+        _missing_extra(exc, caller)
 
 
-def _missing_extra(exc: ModuleNotFoundError, app_module: str, caller: str) -> NoReturn:
+def run_job(main: Callable[[], int], caller: str) -> None:
+    """As a script, run the job and exit with its code; imported, do nothing. A dependency the
+    job imports only when it needs it is named like the others."""
+    if caller != "__main__":
+        return
+    with job_imports(caller):
+        code = main()
+    sys.exit(code)
+
+
+def _missing_extra(exc: ModuleNotFoundError, caller: str) -> NoReturn:
     """Re-raise ``exc`` as a MissingExtraError naming the extra (script: print it, exit 2);
     a module no extra brings is not hidden."""
     missing = (exc.name or "").split(".")[0]
     extra = EXTRA_OF_MODULE.get(missing)
     if extra is None:
         raise exc
-    job = _job_name(app_module, caller)
+    job = _job_name(caller)
     err = MissingExtraError(
         f"python -m {job} needs {missing}, which is not installed: "
         f'pip install "hoapcom[{extra}]" (in a checkout: pip install -e ".[{extra}]")'
@@ -78,10 +90,10 @@ def _missing_extra(exc: ModuleNotFoundError, app_module: str, caller: str) -> No
     sys.exit(EXIT_USAGE)
 
 
-def _job_name(app_module: str, caller: str) -> str:
+def _job_name(caller: str) -> str:
     """``hoapcom.train`` for the module run as ``python -m hoapcom.train`` (or imported)."""
     if caller == "__main__":
         spec = getattr(sys.modules.get("__main__"), "__spec__", None)
         if spec is not None and spec.name:
             return str(spec.name)
-    return caller if caller.startswith("hoapcom.") else app_module
+    return caller

@@ -3,7 +3,11 @@
 The command line of :mod:`hoapcom.app.robustness`.
 """
 
-from hoapcom.entry import entry_point
+from hoapcom.entry import job_imports, run_job, start_job
 
-main = entry_point("hoapcom.app.robustness", __name__)
+start_job(__name__)
+with job_imports(__name__):
+    from hoapcom.app.robustness import main
+
 __all__ = ["main"]
+run_job(main, __name__)

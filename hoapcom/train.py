@@ -3,7 +3,11 @@
 The command line of :mod:`hoapcom.app.train_cli`.
 """
 
-from hoapcom.entry import entry_point
+from hoapcom.entry import job_imports, run_job, start_job
 
-main = entry_point("hoapcom.app.train_cli", __name__)
+start_job(__name__)
+with job_imports(__name__):
+    from hoapcom.app.train_cli import main
+
 __all__ = ["main"]
+run_job(main, __name__)

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 from hoapcom.sim.errors import SimError
-from hoapcom.sim.files import atomic_path
+
+from hoapcom.files import atomic_path
 
 if TYPE_CHECKING:
     from hoapcom.sim.trace import RecordedEpisode

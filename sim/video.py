@@ -22,9 +22,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from hoapcom.sim.errors import SimError
-from hoapcom.sim.files import atomic_path
 from hoapcom.sim.render import Camera, render_rgb
 from hoapcom.sim.trace import MonitorRecord, TickRecord
+
+from hoapcom.files import atomic_path
 
 if TYPE_CHECKING:
     from hoapcom.sim.episode import PunchEnv

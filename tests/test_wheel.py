@@ -123,7 +123,7 @@ def test_the_core_install_imports_the_library_without_pybullet(wheel: str, tmp_p
         "import hoapcom.control.balance, hoapcom.control.tasks\n"
         "robot = hk.load_hoap2(); kin = hk.Kinematics(robot); kin.update(robot.standing)\n"
         "solver = hr.RedundancySolver(hr.RedundancyConfig.paper(robot))\n"
-        "q_dot = solver.solve(kin.primary_task_jacobian(), [0.0] * 12)\n"
+        "q_dot = solver.solve(hr.TaskData(kin.primary_task_jacobian(), [0.0] * 12))\n"
         "print(importlib.util.find_spec('pybullet') is None, round(robot.mass, 2))\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pybullet', 'cma', 'tqdm')"
         " or m.startswith(('hoapcom.sim', 'hoapcom.learn', 'hoapcom.app'))))\n"

@@ -1,8 +1,6 @@
-"""Compare finished training runs: one table and one figure of learning curves.
-
-Usage::
-
-    python -m hoapcom.compare OUT_DIR RUN [RUN ...]
+"""Compare finished training runs: one table and one figure of learning curves
+(:func:`write_comparison`; the command line ``python -m hoapcom.compare OUT_DIR RUN [RUN ...]``
+is :mod:`hoapcom.app.compare_cli`).
 
 For each run folder (written by ``python -m hoapcom.train``) the table gives the learner, the
 training episodes per seed, the final deterministic policies' ratio to the hold baseline
@@ -21,11 +19,9 @@ standing).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import statistics
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +30,13 @@ import numpy as np
 from hoapcom.app.analysis import moving_average
 from hoapcom.app.config import RunConfig
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
-from hoapcom.app.run_folder import RunFolder
+from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
+from hoapcom.errors import HoapcomError
+
+
+class CompareError(HoapcomError):
+    """Bad input to the comparison: a folder that is not a finished run."""
 
 
 def _config(run: Path) -> RunConfig:
@@ -347,30 +348,21 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
     return written
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: 0 ok, 2 bad input."""
-    p = argparse.ArgumentParser(
-        prog="python -m hoapcom.compare", description=__doc__.split("\n")[0]
-    )
-    p.add_argument("out", type=Path, help="folder for comparison.md/.json, learning_curves.*")
-    p.add_argument("runs", type=Path, nargs="+", help="finished hoapcom.train run folders")
-    args = p.parse_args(argv)
-    for run in args.runs:
+def write_comparison(out: Path, runs: list[Path]) -> list[dict[str, Any]]:
+    """Compare finished run folders: write ``out/comparison.md`` (the table),
+    ``out/comparison.json`` (every number of it), ``out/learning_curves.{png,pdf}`` and, where
+    held-out worlds were played, ``out/tradeoff.{png,pdf}``; return the rows.
+
+    Raises:
+        CompareError: a run folder without its ``summary.json`` (not a finished run).
+    """
+    for run in runs:
         if not RunFolder(run).summary_json.is_file():
-            print(
-                f"hoapcom.compare: error: {run} has no summary.json: give finished run folders",
-                file=sys.stderr,
-            )
-            return 2
-    rows = [run_row(r) for r in args.runs]
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
-    (args.out / "comparison.md").write_text(table(rows))
-    plot_curves(args.runs, rows, args.out / "learning_curves")
-    plot_tradeoff(rows, args.out / "tradeoff")
-    print(table(rows))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+            raise CompareError(f"{run} has no summary.json: give finished run folders")
+    rows = [run_row(r) for r in runs]
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "comparison.json", json.dumps(rows, indent=2) + "\n")
+    write_text_atomic(out / "comparison.md", table(rows))
+    plot_curves(runs, rows, out / "learning_curves")
+    plot_tradeoff(rows, out / "tradeoff")
+    return rows

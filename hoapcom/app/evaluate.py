@@ -1,4 +1,5 @@
-"""Run one deterministic punch episode with a policy: ``python -m hoapcom.evaluate``.
+"""One deterministic punch episode of a policy, written to a folder: the library half of
+``python -m hoapcom.evaluate`` (the command line is :mod:`hoapcom.app.evaluate_cli`).
 
 Usage::
 
@@ -27,10 +28,8 @@ the same episode, bit for bit.
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -39,23 +38,19 @@ import numpy as np
 
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import SeedCheckpoint, read_seed_checkpoint
-from hoapcom.app.config import USER_ERRORS, RunConfig
+from hoapcom.app.config import RunConfig
 from hoapcom.app.looks import LookRequest, look_at_play, policy_label
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
-    EXIT_CHECKPOINT,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_USAGE,
     SUMMARY_KEYS,
     finite_json,
     write_json_atomic,
 )
-from hoapcom.app.sources import add_config_arguments, load_run_config
+from hoapcom.app.sources import load_run_config
 from hoapcom.errors import HoapcomError
-from hoapcom.learn import ActorCritic, CheckpointError, DeterministicPolicy, LearnError
+from hoapcom.learn import ActorCritic, DeterministicPolicy
 
-__all__ = ["EvaluateError", "checkpoint_run_config", "evaluate", "format_outcome", "main"]
+__all__ = ["EvaluateError", "checkpoint_run_config", "evaluate", "format_outcome"]
 
 
 class EvaluateError(HoapcomError):
@@ -87,79 +82,6 @@ def format_outcome(outcome: dict[str, Any]) -> str:
 
 def _mm(v: float | None) -> float | None:
     return None if v is None else 1000.0 * v
-
-
-# ------------------------------------------------------------------------------ CLI
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m hoapcom.evaluate",
-        description="Run one deterministic punch episode with a policy and write summary.json.",
-    )
-    p.add_argument(
-        "--policy",
-        required=True,
-        help="hold | constant:V | constant:V@T0-T1 | PATH to a hoapcom.train checkpoint (.npz)",
-    )
-    p.add_argument(
-        "--out",
-        required=True,
-        help="output folder (summary.json, snapshots.png); not a training run's folder",
-    )
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace the evaluation already in --out (without it an existing one is kept)",
-    )
-    p.add_argument(
-        "--snapshots",
-        action="store_true",
-        help="also write OUT/snapshots.png: frames at run.snapshot_times (paper Fig. 6)",
-    )
-    look = p.add_argument_group("looking at the play (docs/viewing.md)")
-    look.add_argument(
-        "--video",
-        action="store_true",
-        help="write OUT/video.mp4 and OUT/video.gif of the episode and the stand "
-        '(pip install "hoapcom[video]")',
-    )
-    look.add_argument(
-        "--versus",
-        metavar="POLICY",
-        help="with --video: another policy (hold, constant:V, a checkpoint) played in the same "
-        "world on the left of the frames: OUT/versus.mp4 and OUT/versus.gif",
-    )
-    look.add_argument(
-        "--html",
-        action="store_true",
-        help="write OUT/replay.html, a 3D replay that opens offline "
-        '(pip install "hoapcom[viewer]")',
-    )
-    look.add_argument(
-        "--traces",
-        action="store_true",
-        help="write OUT/traces.pdf and OUT/traces.png: CoM, ZMP, margins, velocities, fist, ball, "
-        "sole tilt",
-    )
-    look.add_argument(
-        "--label",
-        help="the policy's name on the frames and the figures (default: the policy, or the run "
-        "folder, seed and checkpoint)",
-    )
-    look.add_argument(
-        "--fps",
-        type=float,
-        default=30.0,
-        help="frames per second of the video and the replay (default 30; the GIF has every "
-        "third frame)",
-    )
-    add_config_arguments(
-        p,
-        "TOML (or a run's config.json) for the sim / balance settings; with a checkpoint its own "
-        "run configuration is the base",
-        "task.episode_length=4.0",
-    )
-    p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
-    return p
 
 
 #: files that mark a folder as a training run's (python -m hoapcom.train)
@@ -343,49 +265,3 @@ def _snapshot_strip() -> Any:
             "installation's hoapcom.sim.render does not define; run without --snapshots"
         )
     return fn
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; the exit code: 0 ok, 2 bad input, 3 checkpoint or output-folder problem."""
-    args = _parser().parse_args(argv)
-    try:
-        summary = evaluate(
-            args.policy,
-            args.out,
-            config_path=args.config,
-            overrides=args.overrides,
-            snapshots=args.snapshots,
-            gui=args.gui,
-            overwrite=args.overwrite,
-            video=args.video,
-            versus=args.versus,
-            html=args.html,
-            traces=args.traces,
-            fps=args.fps,
-            label=args.label,
-        )
-    except CheckpointError as exc:
-        print(f"hoapcom.evaluate: checkpoint error: {exc}", file=sys.stderr)
-        return EXIT_CHECKPOINT
-    except (*USER_ERRORS, LearnError) as exc:  # type: ignore[misc]
-        print(f"hoapcom.evaluate: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as exc:  # the output folder: not writable, a file in the way, disk full
-        print(
-            f"hoapcom.evaluate: cannot write to --out {args.out}: {exc.strerror or exc} "
-            f"({exc.filename or args.out}); choose a writable folder with free space",
-            file=sys.stderr,
-        )
-        return EXIT_CHECKPOINT
-    except KeyboardInterrupt:
-        print("hoapcom.evaluate: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    print(f"policy {args.policy}:")
-    print(format_outcome(summary))
-    print(f"wrote {Path(args.out) / 'summary.json'}")
-    if summary.get("snapshots"):
-        print(f"wrote {Path(args.out) / summary['snapshots']}")
-    for key in ("video", "versus", "replay", "traces"):
-        for name in summary.get(key) or ():
-            print(f"wrote {Path(args.out) / name}")
-    return EXIT_OK

@@ -26,7 +26,6 @@ import json
 import math
 import os
 import platform
-import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from hoapcom.errors import HoapcomError
+from hoapcom.files import atomic_path
 
 EXIT_OK, EXIT_CRASH, EXIT_USAGE, EXIT_CHECKPOINT, EXIT_DIVERGED, EXIT_INTERRUPTED = (
     0,
@@ -322,25 +322,13 @@ def csv_text(columns: tuple[str, ...], rows: list[list[Any]]) -> str:
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: a temporary file beside it, fsync, os.replace.
+    """Write ``data`` to ``path`` whole or not at all (:func:`hoapcom.files.atomic_path`).
 
-    The one writer of every file of a run folder (text, JSON, a checkpoint a Ray worker sends
-    back); nothing partial is left behind on an error (the temporary file is removed and the
-    old file, if any, stays).
+    The writer of every file of a run folder (text, JSON, a checkpoint a Ray worker sends
+    back); nothing partial is left behind on an error and the old file, if any, stays.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; these are ordinary output files
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -40,7 +40,6 @@ field), the runner that skips, resumes or starts each point, and the sweep's tab
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import math
@@ -56,8 +55,6 @@ import numpy as np
 
 from hoapcom.app.config import RunConfig, RunConfigError, build_config, full_dict, merge_config
 from hoapcom.app.run_folder import (
-    EXIT_INTERRUPTED,
-    EXIT_OK,
     EXIT_USAGE,
     TrainError,
     csv_text,
@@ -66,7 +63,6 @@ from hoapcom.app.run_folder import (
 from hoapcom.app.sources import DEFAULT_PRESET, PRESETS, preset_config, read_config_file
 from hoapcom.app.summary import RATIO_MILESTONES
 from hoapcom.app.train import run_training
-from hoapcom.app.train_cli import add_backend_arguments, check_backend_arguments, default_workers
 from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 
 if sys.version_info >= (3, 11):
@@ -74,7 +70,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["Point", "Sweep", "SweepError", "load_sweep", "main", "run_sweep"]
+__all__ = ["Point", "Sweep", "SweepError", "load_sweep", "run_sweep"]
 
 SWEEP_KEYS = ("preset", "config", "seeds", "x", "samples", "sample_seed")
 DISTRIBUTIONS = ("uniform", "log_uniform", "int_uniform", "choice")
@@ -451,72 +447,3 @@ def plot_sweep(sweep: Sweep, rows: list[dict[str, Any]], stem: Path) -> list[Pat
         written.append(p)
     plt.close(fig)
     return written
-
-
-# ---------------------------------------------------------------------------- the command
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m hoapcom.sweep",
-        description="Train one run folder per point of a sweep over configuration fields; "
-        "re-run the same command to continue an interrupted sweep.",
-        epilog="Exit codes: 0 ok, 2 bad sweep file or usage, 130 interrupted, else the first "
-        "failed point's code (1 crash, 3 checkpoint, 4 divergence).",
-    )
-    p.add_argument("sweep", type=Path, help="the sweep file (TOML: [sweep] [set] [grid]|[random])")
-    p.add_argument("--out", type=Path, help="sweep folder (default runs/sweeps/<file name>)")
-    p.add_argument("--workers", type=int, default=None, help="workers of each point's run")
-    add_backend_arguments(p)
-    p.add_argument("--dry-run", action="store_true", help="list the points and stop")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--no-figures", action="store_true", help="no figures in the point folders")
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (see the module docstring)."""
-    args = _parser().parse_args(argv)
-    bad = check_backend_arguments(args)
-    if bad:
-        print(f"hoapcom.sweep: error: {bad}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        sweep = load_sweep(args.sweep)
-    except RunConfigError as exc:
-        print(f"hoapcom.sweep: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    out = args.out or Path("runs") / "sweeps" / args.sweep.stem
-    if args.dry_run:
-        for p in sweep.points:
-            print(f"{out / p.name}  {p.config.describe()}")
-        return EXIT_OK
-    try:
-        workers = default_workers(args)
-        rows = run_sweep(
-            sweep,
-            out,
-            workers=workers,
-            backend=args.backend,
-            ray_address=args.ray_address,
-            progress=not args.no_progress,
-            figures=not args.no_figures,
-        )
-    except KeyboardInterrupt:
-        print(
-            f"hoapcom.sweep: interrupted; continue with the same command (python -m "
-            f"hoapcom.sweep {args.sweep} --out {out})",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    except TrainError as exc:
-        print(f"hoapcom.sweep: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    print(f"sweep: {len(rows)} points -> {out / 'sweep.csv'}, {out / 'sweep.png'}")
-    for r in rows:
-        ratio = r.get("ratio_mean")
-        text = f"{ratio:.2f}x +- {r['ratio_std']:.2f}" if ratio is not None else r["status"]
-        print(f"  {r['folder']}: {text}")
-    failed = [r for r in rows if r["status"] != "done"]
-    if failed:
-        m = re.search(r"exit (\d+)", failed[0]["status"])
-        return int(m.group(1)) if m else 1
-    return EXIT_OK

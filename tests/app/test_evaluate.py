@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hoapcom.app.evaluate import format_outcome, main
+from hoapcom.app.evaluate import format_outcome
+from hoapcom.app.evaluate_cli import main
 from hoapcom.app.run_folder import SUMMARY_KEYS
 
 SHORT = ["task.punch_start=1.0", "task.episode_length=1.6", "task.reward_time_offset=0.5"]

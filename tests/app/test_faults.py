@@ -17,7 +17,7 @@ import pytest
 
 from hoapcom.app import train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.run_folder import flock
 
 from .test_train import _cli_args

@@ -10,7 +10,7 @@ import matplotlib.image as mpimg
 import pytest
 from hoapcom.sim.video import expected_frame_count
 
-from hoapcom.app.evaluate import main
+from hoapcom.app.evaluate_cli import main
 from hoapcom.app.looks import GIF_EVERY, LookError, LookRequest, policy_label
 
 pytest.importorskip("imageio_ffmpeg", reason='the video extra: pip install "hoapcom[video]"')

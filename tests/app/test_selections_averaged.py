@@ -19,7 +19,7 @@ from hoapcom.learn import load_checkpoint
 from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig, RunConfigError
-from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.run_folder import EVAL_COLUMNS
 from hoapcom.app.selections.averaged import (
     AVERAGE_RULE,

@@ -16,7 +16,7 @@ from hoapcom.learn import CheckpointError, load_checkpoint, save_checkpoint
 
 from hoapcom.app import train
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.run_folder import EVAL_COLUMNS
 from hoapcom.app.selections.best import BEST_SELECTION, best_summary, select_best, write_best_eval
 

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from hoapcom.app.sweep import SweepError, load_sweep, main, run_sweep
+from hoapcom.app.sweep import SweepError, load_sweep, run_sweep
+from hoapcom.app.sweep_cli import main
 
 from .test_train import REPO
 

@@ -21,7 +21,7 @@ from hoapcom.sim.episode import PunchEnv
 from hoapcom.app import train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig, RunConfigError
-from hoapcom.app.evaluate import main as evaluate_main
+from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.events import BaselinePlayed, GenerationDone
 from hoapcom.app.progress import Progress
 from hoapcom.app.sources import DEFAULT_PRESET, load_run_config, preset_config

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from hoapcom.control.redundancy import TaskData
 from hoapcom.control.redundancy.osqp_persistent import PersistentOSQP
 from tests.control.test_redundancy import AGREE, N, make, random_tasks
 
@@ -37,10 +38,10 @@ def test_persistent_equals_fresh_setup_and_daqp_over_a_tick_sequence() -> None:
     exact = make(qp_backend="daqp")
     assert persistent._osqp is not None and fresh._osqp is None
     for k, (J1, v1, J2, v2) in enumerate(_drifting_ticks(rng, 30)):
-        q = persistent.solve(J1, v1, J2, v2)
-        assert np.max(np.abs(q - exact.solve(J1, v1, J2, v2))) < AGREE, k
-        assert np.max(np.abs(q - fresh.solve(J1, v1, J2, v2))) < AGREE, k
-        assert np.max(np.abs(q - exact.closed_form(J1, v1, J2, v2))) < AGREE, k
+        q = persistent.solve(TaskData(J1, v1, J2, v2))
+        assert np.max(np.abs(q - exact.solve(TaskData(J1, v1, J2, v2)))) < AGREE, k
+        assert np.max(np.abs(q - fresh.solve(TaskData(J1, v1, J2, v2)))) < AGREE, k
+        assert np.max(np.abs(q - exact.closed_form(TaskData(J1, v1, J2, v2)))) < AGREE, k
     assert persistent._osqp.setups == 1  # 30 ticks, one workspace
 
 
@@ -50,13 +51,13 @@ def test_active_bounds_and_a_change_of_structure() -> None:
     s = make(qp_backend="osqp")
     exact = make(qp_backend="daqp")
     ticks = list(_drifting_ticks(rng, 12))
-    cap = 0.8 * np.max(np.abs(exact.closed_form(*ticks[0])))
+    cap = 0.8 * np.max(np.abs(exact.closed_form(TaskData(*ticks[0]))))
     lb, ub = np.full(N, -cap), np.full(N, cap)
     for k, task in enumerate(ticks):
         bounded = (k // 4) % 2 == 0  # 4 ticks with bounds, 4 without, 4 with
         kw = {"lb": lb, "ub": ub} if bounded else {}
-        q = s.solve(*task, **kw)
-        assert np.max(np.abs(q - exact.solve(*task, **kw))) < AGREE, k
+        q = s.solve(TaskData(*task, **kw))
+        assert np.max(np.abs(q - exact.solve(TaskData(*task, **kw)))) < AGREE, k
         if bounded:
             assert np.all(q >= lb - 1e-9) and np.all(q <= ub + 1e-9)
     assert s._osqp.setups == 3

@@ -26,6 +26,7 @@ from hoapcom.control.redundancy import (
     RedundancyConfig,
     RedundancyProblem,
     RedundancySolver,
+    TaskData,
     TaskInputError,
     support_polygon_inequality,
     velocity_bounds,
@@ -85,8 +86,8 @@ def test_qp_equals_closed_form_level1(backend: str, scale: str) -> None:
     s = make(qp_backend=backend)
     for _ in range(20):
         J1, v1, _, _ = random_tasks(rng, scale)
-        qc = s.closed_form(J1, v1)
-        qq = s.solve(J1, v1)
+        qc = s.closed_form(TaskData(J1, v1))
+        qq = s.solve(TaskData(J1, v1))
         assert np.max(np.abs(qq - qc)) < AGREE
         assert np.max(np.abs(J1 @ qq - v1)) < 1e-9
         assert s.status().formulation == "level1"
@@ -105,8 +106,8 @@ def test_qp_equals_closed_form_two_levels(backend: str, scale: str) -> None:
     worst = 0.0
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng, scale)
-        qc = s.closed_form(J1, v1, J2, v2)
-        qq = s.solve(J1, v1, J2, v2)
+        qc = s.closed_form(TaskData(J1, v1, J2, v2))
+        qq = s.solve(TaskData(J1, v1, J2, v2))
         worst = max(worst, float(np.max(np.abs(qq - qc))))
         assert np.max(np.abs(J1 @ qq - v1)) < 1e-9  # the CoM/feet task stays a hard equality
     assert worst < AGREE
@@ -122,9 +123,14 @@ def test_qp_equals_damped_closed_form_soft_level1(backend: str, lam1: float) -> 
     s = make(qp_backend=backend, damping_primary=lam1)
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng)
-        assert np.max(np.abs(s.solve(J1, v1) - s.closed_form(J1, v1))) < AGREE
+        assert np.max(np.abs(s.solve(TaskData(J1, v1)) - s.closed_form(TaskData(J1, v1)))) < AGREE
         assert s.status().formulation == "level1-soft"
-        assert np.max(np.abs(s.solve(J1, v1, J2, v2) - s.closed_form(J1, v1, J2, v2))) < AGREE
+        assert (
+            np.max(
+                np.abs(s.solve(TaskData(J1, v1, J2, v2)) - s.closed_form(TaskData(J1, v1, J2, v2)))
+            )
+            < AGREE
+        )
         assert s.status().formulation == "two-level-soft"
 
 
@@ -139,7 +145,7 @@ def test_hessian_properties_of_the_derivation() -> None:
         B = w1inv[:, None] * J1.T
         W2B = w2[:, None] * B
         Mm = np.diag(w2) - W2B @ np.linalg.solve(B.T @ W2B, W2B.T)
-        q1 = s.closed_form(J1, v1)
+        q1 = s.closed_form(TaskData(J1, v1))
         assert np.max(np.abs(Mm @ q1)) < 1e-12
         assert np.max(np.abs(Mm @ B)) < 1e-12
         ev = np.linalg.eigvalsh(Mm)
@@ -147,7 +153,7 @@ def test_hessian_properties_of_the_derivation() -> None:
         Nb = null_basis(J1)
         assert np.linalg.eigvalsh(Nb.T @ Mm @ Nb).min() > 1e-3
         # the built Hessian is PD (the rho term) and has the derivation's value
-        pb = s.build_problem(J1, v1, J2, v2)
+        pb = s.build_problem(TaskData(J1, v1, J2, v2))
         lam2 = s.config.damping_secondary
         rho = s.config.equality_weight * lam2**2
         H = lam2**2 * Mm + J2.T @ J2 + rho * J1.T @ J1
@@ -165,7 +171,7 @@ def test_level1_residual_is_zero(with_secondary: bool) -> None:
     s = make(solver="closed_form")
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng)
-        q = s.solve(J1, v1, *((J2, v2) if with_secondary else ()))
+        q = s.solve(TaskData(J1, v1, *((J2, v2) if with_secondary else ())))
         assert np.max(np.abs(J1 @ q - v1)) < 1e-10
         assert s.status().primary_residual < 1e-10
 
@@ -177,7 +183,7 @@ def test_level1_minimises_the_weighted_norm() -> None:
     w1 = 1.0 / np.asarray(s.config.mobility_primary)
     for _ in range(20):
         J1, v1, _, _ = random_tasks(rng)
-        q = s.solve(J1, v1)
+        q = s.solve(TaskData(J1, v1))
         Nb = null_basis(J1)
         assert np.max(np.abs(Nb.T @ (w1 * q))) < 1e-9  # stationarity: W1 q in range(J1^T)
         cost = q @ (w1 * q)
@@ -191,8 +197,8 @@ def test_paper_weights_keep_the_arm_out_of_the_com_task() -> None:
     """Mobility 0.01 on the arm: the CoM task moves the arm ~100x less than a unit weight."""
     rng = np.random.default_rng(23)
     J1, v1, _, _ = random_tasks(rng)
-    paper = make(solver="closed_form").solve(J1, v1)
-    flat = make(solver="closed_form", arm_mobility=1.0).solve(J1, v1)
+    paper = make(solver="closed_form").solve(TaskData(J1, v1))
+    flat = make(solver="closed_form", arm_mobility=1.0).solve(TaskData(J1, v1))
     assert np.linalg.norm(paper[ARM]) < 0.05 * np.linalg.norm(flat[ARM])
 
 
@@ -203,15 +209,15 @@ def test_secondary_task_achieved_exactly_when_feasible() -> None:
     qp = make(damping_secondary=1e-4)
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng)
-        q = cf.solve(J1, v1, J2, v2)
+        q = cf.solve(TaskData(J1, v1, J2, v2))
         assert np.max(np.abs(J2 @ q - v2)) < 1e-9
         assert np.max(np.abs(J1 @ q - v1)) < 1e-10
-        q = qp.solve(J1, v1, J2, v2)
+        q = qp.solve(TaskData(J1, v1, J2, v2))
         assert qp.status().secondary_residual < 1e-6
         assert qp.status().primary_residual < 1e-9
     # undamped closed form: J~ has full row rank, so the fist task is met to rounding
     J1, v1, J2, v2 = random_tasks(rng)
-    q = cf.closed_form(J1, v1, J2, v2, damping_secondary=0.0)
+    q = cf.closed_form(TaskData(J1, v1, J2, v2), damping_secondary=0.0)
     assert np.max(np.abs(J2 @ q - v2)) < 1e-10
 
 
@@ -232,7 +238,7 @@ def test_two_level_answer_minimises_the_derived_cost() -> None:
             r = J2 @ q - v2
             return 0.5 * lam2**2 * q @ Mm @ q + 0.5 * r @ r
 
-        q = s.solve(J1, v1, J2, v2)
+        q = s.solve(TaskData(J1, v1, J2, v2))
         Nb = null_basis(J1)
         for _ in range(10):
             assert cost(q + Nb @ (1e-3 * rng.standard_normal(Nb.shape[1]))) > cost(q)
@@ -251,16 +257,16 @@ def test_qp_keeps_velocity_bounds_the_closed_form_violates(backend: str) -> None
     solved = 0
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng, "robot")
-        q_cf = cf.closed_form(J1, v1, J2, v2)
+        q_cf = cf.closed_form(TaskData(J1, v1, J2, v2))
         cap = 0.7 * np.max(np.abs(q_cf))
         lb, ub = np.full(N, -cap), np.full(N, cap)
-        cf.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        cf.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         assert cf.status().bound_violation > 0.0  # the closed form ignores them
         try:
-            q_ref = ref.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+            q_ref = ref.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         except NoSolutionFound:
             continue  # equality and box incompatible for this draw
-        q = s.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        q = s.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         solved += 1
         assert np.all(q >= lb) and np.all(q <= ub)
         assert np.max(np.abs(J1 @ q - v1)) < 1e-9
@@ -298,7 +304,7 @@ def test_position_limit_beyond_reach_is_infeasible() -> None:
     lb, ub = velocity_bounds(q, np.full(N, -1.0), np.full(N, 1.0), 1e-3, 5.0)
     assert lb[3] > ub[3]
     with pytest.raises(NoSolutionFound) as err:
-        make().solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        make().solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
     assert err.value.backend == "pre-check"
     assert "[3]" in err.value.reason
 
@@ -311,7 +317,7 @@ def test_infeasible_qp_raises_then_falls_back(backend: str) -> None:
     lb, ub = np.full(N, -1e-4), np.full(N, 1e-4)
     s = make(qp_backend=backend)
     with pytest.raises(NoSolutionFound) as err:
-        s.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        s.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
     assert err.value.backend == backend
     assert backend in str(err.value)
     assert isinstance(err.value, SolverError) and isinstance(err.value, HoapcomError)
@@ -319,7 +325,7 @@ def test_infeasible_qp_raises_then_falls_back(backend: str) -> None:
     assert math.isnan(s.status().primary_residual)
     fb = make(qp_backend=backend, on_failure="damped_least_squares")
     for i in range(3):
-        q = fb.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        q = fb.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         assert np.all(np.isfinite(q)) and np.all(q >= lb) and np.all(q <= ub)
         assert fb.fallback_count == i + 1
     st = fb.status()
@@ -343,11 +349,11 @@ def test_support_polygon_inequality_with_soft_level1() -> None:
     v1 = v1.copy()
     v1[0] = 0.5  # pushes the CoM out through x = 0.03 m within the tick
     soft = make(damping_primary=0.05)
-    q = soft.solve(J1, v1, J2, v2, G=G, h=h)
+    q = soft.solve(TaskData(J1, v1, J2, v2, G=G, h=h))
     assert np.all(G @ q <= h + 1e-9)
     assert 0 in soft.status().active_inequalities
     with pytest.raises(NoSolutionFound):  # hard CoM task vs the bound: infeasible, not ignored
-        make().solve(J1, v1, J2, v2, G=G, h=h)
+        make().solve(TaskData(J1, v1, J2, v2, G=G, h=h))
 
 
 # ------------------------------------------------------------------ singularities
@@ -366,10 +372,10 @@ def test_singular_secondary_task_needs_damping(eps: float) -> None:
     J2 = nearly_parallel_J2(rng, eps)
     s = make(solver="closed_form")
     lam2 = s.config.damping_secondary
-    q = s.solve(J1, v1, J2, v2)
+    q = s.solve(TaskData(J1, v1, J2, v2))
     assert np.all(np.isfinite(q))
     # bound of the damped inverse: ||W2^{1/2} k|| <= ||e|| / (2 lam2), and q = q1 + P k
-    q1 = s.closed_form(J1, v1)
+    q1 = s.closed_form(TaskData(J1, v1))
     e = v2 - J2 @ q1
     w2 = np.asarray(s.config.cost_secondary)
     P = np.eye(N) - (np.asarray(s.config.mobility_primary)[:, None] * J1.T) @ np.linalg.solve(
@@ -378,13 +384,13 @@ def test_singular_secondary_task_needs_damping(eps: float) -> None:
     bound = np.linalg.norm(P, 2) * np.linalg.norm(e) / (2 * lam2) / math.sqrt(w2.min())
     assert np.linalg.norm(q - q1) <= bound * (1 + 1e-9)
     try:
-        q0 = s.closed_form(J1, v1, J2, v2, damping_secondary=0.0)
+        q0 = s.closed_form(TaskData(J1, v1, J2, v2), damping_secondary=0.0)
     except SingularTaskError:
         pass
     else:
         assert np.linalg.norm(q0) > 100 * np.linalg.norm(q)
     # the QP with damping agrees with the damped closed form even here
-    qq = make().solve(J1, v1, J2, v2)
+    qq = make().solve(TaskData(J1, v1, J2, v2))
     assert np.max(np.abs(qq - q)) < 1e-5 * max(1.0, np.max(np.abs(q)))
 
 
@@ -435,12 +441,12 @@ def test_stretched_hoap2_arm_punch(bend_deg: float) -> None:
     J2[:, ARM] = Ja
     v2 = 0.283 * fist / np.linalg.norm(fist)
     s = make(solver="closed_form", arm_mobility=1.0)
-    q = s.solve(J1, v1, J2, v2)
+    q = s.solve(TaskData(J1, v1, J2, v2))
     assert np.all(np.isfinite(q)) and np.max(np.abs(q)) < 15.0
-    qq = make(arm_mobility=1.0).solve(J1, v1, J2, v2)
+    qq = make(arm_mobility=1.0).solve(TaskData(J1, v1, J2, v2))
     assert np.max(np.abs(qq - q)) < 1e-6
     try:
-        q0 = s.closed_form(J1, v1, J2, v2, damping_secondary=0.0)
+        q0 = s.closed_form(TaskData(J1, v1, J2, v2), damping_secondary=0.0)
     except SingularTaskError:
         assert bend_deg == 0.0  # the radial row of J2 is exactly zero at full stretch
     else:
@@ -455,14 +461,16 @@ def test_rank_deficient_primary_task() -> None:
     v1[5] = v1[4]
     for solver in ("closed_form", "qp"):
         with pytest.raises(SingularTaskError):
-            make(solver=solver).solve(J1, v1, J2, v2)
+            make(solver=solver).solve(TaskData(J1, v1, J2, v2))
     with pytest.raises(SingularTaskError):
-        make().build_problem(J1, v1, J2, v2)
+        make().build_problem(TaskData(J1, v1, J2, v2))
     fb = make(on_failure="damped_least_squares")
-    q = fb.solve(J1, v1, J2, v2)
+    q = fb.solve(TaskData(J1, v1, J2, v2))
     assert np.all(np.isfinite(q)) and fb.fallback_count == 1
     assert "singular" in fb.status().reason
-    q_soft = make(damping_primary=1e-2).solve(J1, v1, J2, v2)  # damping handles it directly
+    q_soft = make(damping_primary=1e-2).solve(
+        TaskData(J1, v1, J2, v2)
+    )  # damping handles it directly
     assert np.all(np.isfinite(q_soft))
 
 
@@ -474,7 +482,7 @@ def test_build_is_separate_from_solve_and_inspectable() -> None:
     J1, v1, J2, v2 = random_tasks(rng)
     s = make()
     lb, ub = np.full(N, -10.0), np.full(N, 10.0)
-    pb = s.build_problem(J1, v1, J2, v2, lb=lb, ub=ub)
+    pb = s.build_problem(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
     assert isinstance(pb, RedundancyProblem)
     assert pb.P.shape == (N, N) and pb.A is J1 and pb.b is v1 and pb.x_map is None
     assert np.allclose(pb.P, pb.P.T)
@@ -483,8 +491,8 @@ def test_build_is_separate_from_solve_and_inspectable() -> None:
     q = s.solve_problem(pb)
     sol = qpsolvers.solve_problem(pb.to_qpsolvers(), solver="daqp")
     np.testing.assert_allclose(q, sol.x, atol=1e-12)
-    np.testing.assert_allclose(q, s.solve(J1, v1, J2, v2, lb=lb, ub=ub), atol=1e-12)
-    soft = make(damping_primary=0.1).build_problem(J1, v1, J2, v2, lb=lb, ub=ub)
+    np.testing.assert_allclose(q, s.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub)), atol=1e-12)
+    soft = make(damping_primary=0.1).build_problem(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
     assert soft.formulation == "two-level-soft" and soft.x_map is not None
     assert soft.G.shape == (2 * N, N) and soft.lb is None
 
@@ -493,9 +501,9 @@ def test_status_and_dump_status() -> None:
     rng = np.random.default_rng(52)
     J1, v1, J2, v2 = random_tasks(rng, "robot")
     s = make()
-    q_cf = s.closed_form(J1, v1, J2, v2)
+    q_cf = s.closed_form(TaskData(J1, v1, J2, v2))
     cap = 0.8 * np.max(np.abs(q_cf))
-    s.solve(J1, v1, J2, v2, lb=np.full(N, -cap), ub=np.full(N, cap))
+    s.solve(TaskData(J1, v1, J2, v2, lb=np.full(N, -cap), ub=np.full(N, cap)))
     st = s.status()
     assert st.backend == "daqp" and st.solver == "qp" and not st.fallback_used
     assert st.primary_residual < 1e-9 and st.secondary_residual > 0.0
@@ -579,12 +587,32 @@ def test_task_input_validation() -> None:
     ]
     for args, kw in cases:
         with pytest.raises(TaskInputError):
-            s.solve(*args, **kw)
+            s.solve(TaskData(*args, **kw))
     # infinite bounds are allowed (no limit), NaN bounds are not
-    q = s.solve(J1, v1, J2, v2, lb=np.full(N, -np.inf), ub=np.full(N, np.inf))
+    q = s.solve(TaskData(J1, v1, J2, v2, lb=np.full(N, -np.inf), ub=np.full(N, np.inf)))
     assert np.all(np.isfinite(q))
     with pytest.raises(TaskInputError):
-        s.solve(J1, v1, J2, v2, lb=np.full(N, np.nan))
+        s.solve(TaskData(J1, v1, J2, v2, lb=np.full(N, np.nan)))
+
+
+def test_task_data_is_validated_once_and_typed() -> None:
+    """A TaskData validates when built (its arrays are floats of checked shapes); the solver
+    takes only a TaskData of its own joint count, and says how to build one."""
+    rng = np.random.default_rng(57)
+    J1, v1, J2, v2 = random_tasks(rng)
+    t = TaskData(J1.tolist(), list(v1), J2, v2, ub=np.full(N, 1.0))
+    assert t.n == N and isinstance(t.J1, np.ndarray) and t.J1.dtype == float
+    np.testing.assert_array_equal(t.J1, J1)
+    s = make()
+    np.testing.assert_array_equal(s.solve(t), s.solve(TaskData(J1, v1, J2, v2, ub=np.ones(N))))
+    with pytest.raises(TypeError, match=r"TaskData\(J1, v1"):
+        s.solve(J1)  # type: ignore[arg-type]
+    with pytest.raises(TaskInputError, match="1 joint columns; this solver's config has 21"):
+        s.closed_form(TaskData(np.ones((1, 1)), [0.0]))
+    with pytest.raises(TaskInputError, match="both J2 and v2"):
+        TaskData(J1, v1, J2)
+    with pytest.raises(TaskInputError, match=r"J1 has shape \(21,\)"):
+        TaskData(J1[0], v1)
 
 
 def test_qp_options_override_backend_defaults() -> None:
@@ -597,5 +625,5 @@ def test_qp_options_override_backend_defaults() -> None:
         s = RedundancySolver(cfg)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            q = s.solve(J1, v1, J2, v2)
+            q = s.solve(TaskData(J1, v1, J2, v2))
         assert np.all(np.isfinite(q))

@@ -8,7 +8,12 @@ import pytest
 import qpsolvers
 
 from hoapcom.control.balance import BalanceConfig, BalanceController
-from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, velocity_bounds
+from hoapcom.control.redundancy import (
+    RedundancyConfig,
+    RedundancySolver,
+    TaskData,
+    velocity_bounds,
+)
 from hoapcom.errors import SingularTaskError
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import Robot
@@ -37,8 +42,8 @@ def test_qp_equals_closed_form_on_the_robot(hoap2: Robot, backend: str, rng) -> 
     qp = RedundancySolver(RedundancyConfig.from_right_arm_mask(mask, qp_backend=backend))
     for _q, J1, v1, J2, v2 in _standing_problems(hoap2, rng, 20):
         for args in ((J1, v1), (J1, v1, J2, v2)):
-            ref = qp.closed_form(*args)
-            np.testing.assert_allclose(qp.solve(*args), ref, atol=1e-6, rtol=0)
+            ref = qp.closed_form(TaskData(*args))
+            np.testing.assert_allclose(qp.solve(TaskData(*args)), ref, atol=1e-6, rtol=0)
             np.testing.assert_allclose(J1 @ ref, v1, atol=1e-9)
 
 
@@ -50,8 +55,8 @@ def test_qp_keeps_joint_limits_where_the_closed_form_does_not(hoap2: Robot, rng)
     for q, J1, v1, J2, v2 in _standing_problems(hoap2, rng, 20):
         v2 = v2 * 10.0  # a fast fist command: the arm hits its velocity bounds
         lb, ub = velocity_bounds(q, hoap2.q_min, hoap2.q_max, dt, hoap2.v_max)
-        cf = qp.closed_form(J1, v1, J2, v2)
-        q_dot = qp.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+        cf = qp.closed_form(TaskData(J1, v1, J2, v2))
+        q_dot = qp.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         violated += bool(np.any(cf < lb - 1e-9) or np.any(cf > ub + 1e-9))
         assert np.all(q_dot >= lb - 1e-7) and np.all(q_dot <= ub + 1e-7)
         np.testing.assert_allclose(J1 @ q_dot, v1, atol=1e-6)  # the CoM task still holds
@@ -69,7 +74,7 @@ def test_stretched_arm_stays_finite_and_bounded(hoap2: Robot) -> None:
     v2 = np.array([0.283, 0.0, 0.0])  # the punch's peak speed, straight along the arm
     for solver in ("qp", "closed_form"):
         s = RedundancySolver(RedundancyConfig.from_right_arm_mask(mask, solver=solver))
-        q_dot = s.solve(J1, v1, J2, v2)
+        q_dot = s.solve(TaskData(J1, v1, J2, v2))
         assert np.all(np.isfinite(q_dot)) and np.max(np.abs(q_dot)) < 20.0
         np.testing.assert_allclose(J1 @ q_dot, v1, atol=1e-8)
     undamped = RedundancySolver(
@@ -77,7 +82,7 @@ def test_stretched_arm_stays_finite_and_bounded(hoap2: Robot) -> None:
     )
     # without damping the law is singular here: a typed error (or, numerically, a huge answer)
     try:
-        out = undamped.solve(J1, v1, J2, v2)
+        out = undamped.solve(TaskData(J1, v1, J2, v2))
     except SingularTaskError:
         pass
     else:

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver
+from hoapcom.control.redundancy import RedundancyConfig, RedundancySolver, TaskData
 from hoapcom.control.tasks import ComFeetTask, FramePositionTask, stack_tasks
 from hoapcom.errors import ConfigError
 from hoapcom.kinematics import Kinematics
@@ -94,7 +94,7 @@ def test_solve_tasks_equals_solve_on_the_stacked_rows(hoap2, kin, rng):
     q_dot = solver.solve_tasks(kin, [com], [fist])
     J1, v1 = stack_tasks(kin, [com])
     J2, v2 = stack_tasks(kin, [fist])
-    ref = RedundancySolver(RedundancyConfig.paper(hoap2)).solve(J1, v1, J2, v2)
+    ref = RedundancySolver(RedundancyConfig.paper(hoap2)).solve(TaskData(J1, v1, J2, v2))
     assert q_dot.tobytes() == ref.tobytes()  # the same rows, the same answer, bit for bit
     np.testing.assert_allclose(J1 @ q_dot, v1, atol=1e-9)  # level 1 holds exactly
 
@@ -123,6 +123,6 @@ def test_bad_task_settings_are_typed_errors(hoap2):
 
 def test_the_solver_prints_nothing_by_default(hoap2, kin, capsys):
     solver = RedundancySolver(RedundancyConfig.paper(hoap2))
-    solver.solve(kin.primary_task_jacobian(), np.zeros(12))
+    solver.solve(TaskData(kin.primary_task_jacobian(), np.zeros(12)))
     text = solver.dump_status()
     assert "residual" in text and capsys.readouterr().out == ""

@@ -34,13 +34,20 @@ are derived in ``docs/control_derivation.md``. With ``lam1 = 0``::
     H = lam2^2 (W2 - W2 B (B^T W2 B)^-1 B^T W2) + J2^T J2 + rho J1^T J1,   B = W1^-1 J1^T
     c = -(J2^T v2 + rho J1^T v1)
 
-Usage (pink style: build, inspect, solve)::
+Usage, task first (as pink and mink): the task objects of :mod:`hoapcom.control.tasks` give
+the rows, the solver the joint velocities::
 
-    solver = RedundancySolver(RedundancyConfig.from_right_arm_mask(mask))
+    solver = RedundancySolver(RedundancyConfig.paper(robot))
     lb, ub = velocity_bounds(q, q_min, q_max, dt, v_max)
-    problem = solver.build_problem(J1, v1, J2, v2, lb=lb, ub=ub)   # inspect problem.P, ...
-    q_dot = solver.solve_problem(problem)      # or solver.solve(J1, v1, J2, v2, lb=lb, ub=ub)
+    q_dot = solver.solve_tasks(kin, [com_task], [fist_task], lb=lb, ub=ub)
     print(solver.dump_status())
+
+Or with matrices, one tick as a :class:`TaskData` (validated when built), the QP inspectable
+before it is solved::
+
+    tasks = TaskData(J1, v1, J2, v2, lb=lb, ub=ub)
+    problem = solver.build_problem(tasks)      # inspect problem.P, problem.formulation, ...
+    q_dot = solver.solve_problem(problem)      # or solver.solve(tasks)
 
 The package, by concept: :mod:`~hoapcom.control.redundancy.config` (weights, damping, backend),
 :mod:`~hoapcom.control.redundancy.problem` (one tick's inputs and QP),

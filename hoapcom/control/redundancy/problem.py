@@ -24,11 +24,21 @@ class TaskInputError(HoapcomError, ValueError):
 
 @dataclass(frozen=True, eq=False)
 class TaskData:
-    """The inputs of one tick, as given (validated); kept so the status can report residuals.
+    """One tick's redundancy problem as matrices: the two task levels and the inequalities.
 
-    ``J1`` (m, n) and ``v1`` (m,): level 1, m/rad | rad/rad and m/s | rad/s. ``J2`` (k, n) m/rad
-    and ``v2`` (k,) m/s: the fist task (None for level 1 alone). ``lb``, ``ub`` (n,) rad/s: joint
-    velocity bounds; ``G`` (r, n), ``h`` (r,): ``G q_dot <= h``. All world-aligned.
+    ``J1`` (m, n) and ``v1`` (m,): level 1 (hard: the CoM/feet task), m/rad | rad/rad and
+    m/s | rad/s. ``J2`` (k, n) m/rad and ``v2`` (k,) m/s: level 2 (soft, in the null space of
+    level 1: the fist task), or None for level 1 alone. ``lb``, ``ub`` (n,) rad/s: joint-velocity
+    bounds (+-inf allowed, see :func:`velocity_bounds`); ``G`` (r, n), ``h`` (r,): ``G q_dot <=
+    h`` (see :func:`support_polygon_inequality`). All world-aligned; n is J1's column count.
+
+    Constructing one validates it (shapes, finiteness, pairs given together) and stores float
+    arrays; the solver's methods take it, and it is kept in the status so residuals can be
+    reported. Built from task objects by :meth:`RedundancySolver.solve_tasks`.
+
+    Raises:
+        TaskInputError: a wrong shape, NaN (or inf outside the bounds), a missing half of a pair
+            (J2/v2, G/h), or a level 1 with more rows than joints.
     """
 
     J1: np.ndarray
@@ -39,6 +49,36 @@ class TaskData:
     ub: np.ndarray | None = None
     G: np.ndarray | None = None
     h: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        J1 = np.asarray(self.J1, dtype=float)
+        if J1.ndim != 2:
+            raise TaskInputError(f"J1 has shape {J1.shape}; expected (rows, joints)")
+        n = J1.shape[1]
+        J1 = as_matrix("J1", J1, n)
+        if J1.shape[0] > n:
+            raise TaskInputError(f"J1 has {J1.shape[0]} rows > {n} joints: not a redundant task")
+        fields = {"J1": J1, "v1": as_vector("v1", self.v1, J1.shape[0])}
+        if (self.J2 is None) != (self.v2 is None):
+            raise TaskInputError("give both J2 and v2, or neither")
+        if self.J2 is not None:
+            J2 = fields["J2"] = as_matrix("J2", self.J2, n)
+            fields["v2"] = as_vector("v2", self.v2, J2.shape[0])
+        for name in ("lb", "ub"):
+            if getattr(self, name) is not None:
+                fields[name] = as_vector(name, getattr(self, name), n, allow_inf=True)
+        if (self.G is None) != (self.h is None):
+            raise TaskInputError("give both G and h, or neither")
+        if self.G is not None:
+            G = fields["G"] = as_matrix("G", self.G, n)
+            fields["h"] = as_vector("h", self.h, G.shape[0], allow_inf=True)
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (the columns of J1)."""
+        return int(self.J1.shape[1])
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,6 +201,7 @@ def support_polygon_inequality(
 
 
 def as_matrix(name: str, x: object, cols: int) -> np.ndarray:
+    """``x`` as a finite float matrix with ``cols`` columns, or TaskInputError naming it."""
     a = np.asarray(x, dtype=float)
     if a.ndim != 2 or a.shape[1] != cols:
         raise TaskInputError(f"{name} has shape {a.shape}; expected (rows, {cols})")
@@ -171,6 +212,8 @@ def as_matrix(name: str, x: object, cols: int) -> np.ndarray:
 
 
 def as_vector(name: str, x: object, size: int, allow_inf: bool = False) -> np.ndarray:
+    """``x`` as a float vector of ``size`` entries without NaN (and without inf unless
+    ``allow_inf``), or TaskInputError naming it."""
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
         raise TaskInputError(f"{name} has shape {a.shape}; expected ({size},)")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 from scipy.linalg import lapack
@@ -23,11 +23,13 @@ from hoapcom.control.redundancy.problem import (
     RedundancyProblem,
     TaskData,
     TaskInputError,
-    as_matrix,
-    as_vector,
 )
 from hoapcom.control.redundancy.status import SolveStatus
 from hoapcom.errors import NoSolutionFound, SingularTaskError, SolverError
+
+if TYPE_CHECKING:  # the tasks import Pinocchio; the solver itself works on matrices only
+    from hoapcom.control.tasks import Task
+    from hoapcom.kinematics import Kinematics
 
 # Reciprocal-condition floor of the Cholesky factors of J W^-1 J^T (+ lam^2 I): below it the
 # matrix is singular in double precision and the undamped law cannot be evaluated.
@@ -97,70 +99,38 @@ class RedundancySolver:
         self.fallback_count = 0
         self.solve_count = 0
 
-    def tasks(
-        self,
-        J1: np.ndarray,
-        v1: np.ndarray,
-        J2: np.ndarray | None = None,
-        v2: np.ndarray | None = None,
-        *,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-    ) -> TaskData:
-        """Validate one tick's inputs (shapes, finiteness) into a :class:`TaskData`.
-
-        Raises:
-            TaskInputError: wrong shape, NaN, or a missing half of a pair (J2/v2, G/h).
-        """
-        n = self.n
-        J1 = as_matrix("J1", J1, n)
-        v1 = as_vector("v1", v1, J1.shape[0])
-        if J1.shape[0] > n:
-            raise TaskInputError(f"J1 has {J1.shape[0]} rows > {n} joints: not a redundant task")
-        if (J2 is None) != (v2 is None):
-            raise TaskInputError("give both J2 and v2, or neither")
-        if J2 is not None:
-            J2 = as_matrix("J2", J2, n)
-            v2 = as_vector("v2", v2, J2.shape[0])
-        if lb is not None:
-            lb = as_vector("lb", lb, n, allow_inf=True)
-        if ub is not None:
-            ub = as_vector("ub", ub, n, allow_inf=True)
-        if (G is None) != (h is None):
-            raise TaskInputError("give both G and h, or neither")
-        if G is not None:
-            G = as_matrix("G", G, n)
-            h = as_vector("h", h, G.shape[0], allow_inf=True)
-        return TaskData(J1, v1, J2, v2, lb, ub, G, h)
+    def _check(self, tasks: TaskData) -> TaskData:
+        if not isinstance(tasks, TaskData):
+            raise TypeError(
+                f"expected a TaskData, got {type(tasks).__name__}: pass "
+                "TaskData(J1, v1, J2, v2, lb=lb, ub=ub, G=G, h=h), or task objects to solve_tasks"
+            )
+        if tasks.n != self.n:
+            raise TaskInputError(
+                f"the tasks have {tasks.n} joint columns; this solver's config has {self.n} joints"
+            )
+        return tasks
 
     # ------------------------------------------------------------------ closed form
     def closed_form(
         self,
-        J1: np.ndarray,
-        v1: np.ndarray,
-        J2: np.ndarray | None = None,
-        v2: np.ndarray | None = None,
+        tasks: TaskData,
         *,
         damping_primary: float | None = None,
         damping_secondary: float | None = None,
     ) -> np.ndarray:
         """The paper's law (eq. 13-14, 24 corrected): ``q_dot = J1+ v1 + P k``, (n,) rad/s.
 
-        Ignores inequalities and does not touch the status or counters.
+        Ignores the inequalities of ``tasks`` and does not touch the status or counters.
 
         Args:
-            J1: (m, n) level-1 Jacobian (CoM/feet), m/rad and rad/rad rows.
-            v1: (m,) level-1 velocity, m/s and rad/s.
-            J2: (k, n) m/rad, fist Jacobian, or None for level 1 alone.
-            v2: (k,) m/s, fist velocity command.
+            tasks: the two levels (level 2 may be absent).
             damping_primary, damping_secondary: m/rad, override the config's values.
 
         Raises:
             SingularTaskError: a Gram matrix is singular and its damping is 0.
         """
-        t = self.tasks(J1, v1, J2, v2)
+        t = self._check(tasks)
         lam1 = self.config.damping_primary if damping_primary is None else damping_primary
         lam2 = self.config.damping_secondary if damping_secondary is None else damping_secondary
         return self._closed_form(t, lam1, lam2)
@@ -196,30 +166,14 @@ class RedundancySolver:
         return q_dot
 
     # ------------------------------------------------------------------ QP build
-    def build_problem(
-        self,
-        J1: np.ndarray,
-        v1: np.ndarray,
-        J2: np.ndarray | None = None,
-        v2: np.ndarray | None = None,
-        *,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-    ) -> RedundancyProblem:
+    def build_problem(self, tasks: TaskData) -> RedundancyProblem:
         """Build (not solve) the QP whose answer equals :meth:`closed_form` when no
-        inequality is active.
-
-        Args:
-            J1, v1, J2, v2: as :meth:`closed_form`.
-            lb, ub: (n,) rad/s joint-velocity bounds (see :func:`velocity_bounds`); +-inf allowed.
-            G, h: (r, n), (r,): ``G q_dot <= h`` (e.g. :func:`support_polygon_inequality`).
+        inequality is active; its ``lb``, ``ub``, ``G``, ``h`` come from ``tasks``.
 
         Raises:
             SingularTaskError: J1 is rank deficient and damping_primary = 0.
         """
-        return self._build(self.tasks(J1, v1, J2, v2, lb=lb, ub=ub, G=G, h=h))
+        return self._build(self._check(tasks))
 
     def _build(self, t: TaskData) -> RedundancyProblem:
         t0 = time.perf_counter_ns()
@@ -364,28 +318,17 @@ class RedundancySolver:
         return q_dot
 
     # ------------------------------------------------------------------ one call per tick
-    def solve(
-        self,
-        J1: np.ndarray,
-        v1: np.ndarray,
-        J2: np.ndarray | None = None,
-        v2: np.ndarray | None = None,
-        *,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-    ) -> np.ndarray:
+    def solve(self, tasks: TaskData) -> np.ndarray:
         """Joint velocities q_dot (n,) rad/s for one tick with the configured solver.
 
         ``solver="closed_form"`` ignores the inequalities (the status reports their violation);
-        ``solver="qp"`` builds and solves the QP. Arguments as :meth:`build_problem`.
+        ``solver="qp"`` builds and solves the QP.
 
         Raises:
             SingularTaskError, NoSolutionFound: with ``on_failure="raise"``; otherwise the
                 damped closed form clipped to [lb, ub] is returned and ``fallback_count`` grows.
         """
-        t = self.tasks(J1, v1, J2, v2, lb=lb, ub=ub, G=G, h=h)
+        t = self._check(tasks)
         if self.config.solver == "qp":
             try:
                 problem = self._build(t)
@@ -402,26 +345,28 @@ class RedundancySolver:
 
     def solve_tasks(
         self,
-        kin: Any,
-        hard: Sequence[Any],
-        soft: Sequence[Any] = (),
+        kin: Kinematics,
+        hard: Sequence[Task],
+        soft: Sequence[Task] = (),
         *,
         lb: np.ndarray | None = None,
         ub: np.ndarray | None = None,
         G: np.ndarray | None = None,
         h: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Joint velocities (n,) rad/s for lists of task objects (:mod:`hoapcom.control.tasks`).
+        """Joint velocities (n,) rad/s for task objects (:mod:`hoapcom.control.tasks`): the
+        way to use the solver, as pink's and mink's ``solve_ik``.
 
         The ``hard`` tasks' rows form level 1 (equalities), the ``soft`` tasks' rows level 2
         (least squares in the null space of level 1, each block scaled by the square root of
-        its task's weight): :meth:`solve` on the stacked rows, at the kinematics ``kin``.
+        its task's weight), at the kinematics ``kin``; ``lb``, ``ub`` (n,) rad/s and ``G``,
+        ``h`` as in :class:`TaskData`. Then :meth:`solve` on that :class:`TaskData`.
         """
         from hoapcom.control.tasks import stack_tasks
 
         J1, v1 = stack_tasks(kin, hard)
         J2, v2 = stack_tasks(kin, soft) if soft else (None, None)
-        return self.solve(J1, v1, J2, v2, lb=lb, ub=ub, G=G, h=h)
+        return self.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub, G=G, h=h))
 
     # ------------------------------------------------------------------ status
     def _record(
