@@ -50,6 +50,10 @@ class VideoError(SimError):
     """A video cannot be made: bad frame settings, nothing recorded or the encoder missing."""
 
 
+#: frames per second at most: a frame is taken at a monitoring tick, and those are 10 ms apart
+MAX_FPS = 100.0
+
+
 def expected_frame_count(t_first: float, t_last: float, fps: float) -> int:
     """Frames a :class:`FrameGrabber` takes for monitoring ticks from ``t_first`` to ``t_last``
     [s]: one at ``t_first`` and one every ``1 / fps`` s up to ``t_last``."""
@@ -81,9 +85,10 @@ class FrameGrabber:
             raise VideoError(
                 f"fps must be a positive number of frames per second, got {self.fps!r}"
             )
-        if not (1.0 <= self.fps <= 200.0):  # the monitoring ticks are 10 ms apart
+        if not (1.0 <= self.fps <= MAX_FPS):
             raise VideoError(
-                f"fps must be between 1 and 200 (a frame per 10 ms tick), got {self.fps}"
+                f"fps must be between 1 and {MAX_FPS:g} (the robot is measured every 10 ms), "
+                f"got {self.fps}"
             )
         for name in ("width", "height"):
             v = getattr(self, name)

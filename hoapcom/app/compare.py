@@ -92,6 +92,9 @@ def run_row(run: Path) -> dict[str, Any]:
             "max_foot_tilt_deg": cfg.task.max_foot_tilt_deg,
         },
         "seeds": seeds,
+        "worlds": cfg.uncertainty.worlds,  # 0: scored in the nominal world alone
+        "aggregate": cfg.uncertainty.aggregate if cfg.uncertainty.worlds else None,
+        "worlds_from_episode": cfg.uncertainty.from_episodes if cfg.uncertainty.worlds else None,
         "episodes_per_seed": episodes,
         "baseline_momentum": base,
         "momentum_per_seed": dict(zip(map(str, seeds), moms, strict=True)),
@@ -189,16 +192,26 @@ def _hours(s: float | None) -> str:
     return "n/a" if s is None else f"{s / 3600:.1f} h"
 
 
+def _kind(row: dict[str, Any]) -> str:
+    """The learner, and its objective when that is not the nominal world alone."""
+    kind = str(row["learner"])
+    if row.get("worlds"):
+        kind += f" on {row['worlds']} drawn worlds ({row['aggregate']})"
+        if row.get("worlds_from_episode"):
+            kind += f" from episode {row['worlds_from_episode']}"
+    return kind
+
+
 def _name(row: dict[str, Any], shared: bool) -> str:
-    """The learner; with its seeds when another run of the table has the same learner."""
+    """The learner (:func:`_kind`); with its seeds when another run of the table has the same."""
     if not shared:
-        return str(row["learner"])
+        return _kind(row)
     seeds = [int(s) for s in row["seeds"]]
     contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
     which = (
         f"{seeds[0]}-{seeds[-1]}" if contiguous and len(seeds) > 1 else ", ".join(map(str, seeds))
     )
-    return f"{row['learner']} (seeds {which})"
+    return f"{_kind(row)} (seeds {which})"
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -210,9 +223,9 @@ def table(rows: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
-    kinds = [r["learner"] for r in rows]
+    kinds = [_kind(r) for r in rows]
     for r in rows:
-        name = _name(r, kinds.count(r["learner"]) > 1)
+        name = _name(r, kinds.count(_kind(r)) > 1)
         rob = r["robustness"]
         robust = "n/a" if rob is None else f"{rob['standing']}/{rob['plays']}"
         share = r["training_fall_or_jump_share"]
@@ -296,7 +309,7 @@ def plot_curves(
         )
         ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
         ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
-        title = _name(row, [r["learner"] for r in rows].count(row["learner"]) > 1)
+        title = _name(row, [_kind(r) for r in rows].count(_kind(row)) > 1)
         ax.set_title(f"{title}, {row['basis']} basis\n({what})", fontsize=9)
         ax.set_xlabel("training episodes per seed")
         integer_ticks(ax.xaxis)
@@ -314,9 +327,9 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
     (filled) and its mean ratio over those worlds (hollow) against the share of them it stood
     on. Returns the PNG (300 dpi) and the PDF, or nothing if no policy has held-out plays."""
     points = []
-    kinds = [r["learner"] for r in rows]
+    kinds = [_kind(r) for r in rows]
     for r in rows:
-        name = _name(r, kinds.count(r["learner"]) > 1)
+        name = _name(r, kinds.count(_kind(r)) > 1)
         b = r.get("best_standing_play") or {}
         for what, h, ratio in (("final", r.get("held_out"), r["ratio_mean"]),
                                ("best play", b.get("held_out"), b.get("ratio_mean"))):  # fmt: skip
@@ -341,7 +354,7 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
     ax.set_title("filled: the nominal world; hollow: the mean over the held-out worlds", fontsize=9)
     ax.set_xlim(-3, 103)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     written = list(save_figure(fig, path_stem))
     plt.close(fig)

@@ -49,10 +49,12 @@ class LookRequest:
         """:class:`LookError` for a frame rate outside 1-100 frames per second."""
         if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps)):
             raise LookError(f"--fps must be a number of frames per second, got {self.fps!r}")
-        if not 1.0 <= self.fps <= 100.0:
+        from hoapcom.sim.video import MAX_FPS
+
+        if not 1.0 <= self.fps <= MAX_FPS:
             raise LookError(
-                f"--fps {self.fps:g}: give 1-100 frames per second (the robot is measured every "
-                "10 ms)"
+                f"--fps {self.fps:g}: give 1-{MAX_FPS:g} frames per second (the robot is "
+                "measured every 10 ms)"
             )
 
 

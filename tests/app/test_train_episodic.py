@@ -506,3 +506,5 @@ def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
     assert _name(row, shared=False) == "cmaes"
     assert _name(row, shared=True) == "cmaes (seeds 5-9)"
     assert _name({"learner": "pgpe", "seeds": [0, 2]}, shared=True) == "pgpe (seeds 0, 2)"
+    robust = {"learner": "cmaes", "seeds": [0, 1], "worlds": 3, "aggregate": "cvar"}
+    assert _name(robust, shared=False) == "cmaes on 3 drawn worlds (cvar)"

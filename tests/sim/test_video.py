@@ -126,7 +126,7 @@ def test_side_by_side_holds_the_shorter_play_on_its_last_frame() -> None:
     ("kw", "match"),
     [
         ({"fps": 0}, "positive"),
-        ({"fps": 500.0}, "between 1 and 200"),
+        ({"fps": 150.0}, "between 1 and 100"),
         ({"width": 15}, "even number"),
         ({"height": 101}, "even number"),
     ],
