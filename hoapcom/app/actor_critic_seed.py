@@ -1,57 +1,45 @@
 """One seed of the paper's actor-critic: episodes, checkpoints, evaluations.
 
-:func:`train_actor_critic_seed` trains one seed from its checkpoint to ``run.episodes``
-(logging every episode, checkpointing atomically every ``run.checkpoint_every``), plays the
-deterministic policy every ``run.eval_every`` episodes if asked, evaluates the final policy
-into ``seed_N/final_eval.json`` and hands the seed to the run's selections
-(:mod:`hoapcom.app.selections`). Every episode is played by the one episode loop
-(:func:`hoapcom.app.rollouts.play`), the learner updating online through
-:class:`hoapcom.app.adapters.ExploringPolicy`.
+:class:`ActorCriticStrategy` is the actor-critic's part of the one seed loop
+(:mod:`hoapcom.app.seed_loop`): a step is one episode, played in this process by the one
+episode loop (:func:`hoapcom.app.rollouts.play`), the learner updating online through
+:class:`hoapcom.app.adapters.ExploringPolicy`; every ``run.eval_every`` episodes the step also
+plays the deterministic policy, and the checkpoint is written every ``run.checkpoint_every``
+episodes and at the last. :func:`train_actor_critic_seed` trains a seed that way, evaluates
+the final policy into ``seed_N/final_eval.json`` and hands the seed to the run's selections
+(:mod:`hoapcom.app.selections`).
 """
 
 from __future__ import annotations
 
-import csv
 import os
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Generator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hoapcom.app.adapters import ExploringPolicy, LearnedPolicy, make_scaler
-from hoapcom.app.checkpoints import (
-    check_checkpoint,
-    check_missing_checkpoint,
-    read_init_source,
-    read_seed_checkpoint,
-    seed_payload,
-    write_seed_checkpoint,
-)
+from hoapcom.app.checkpoints import read_init_source
 from hoapcom.app.config import RunConfig
-from hoapcom.app.events import EpisodeDone, Report, SeedStarted
-from hoapcom.app.rollouts import play
-from hoapcom.app.run_folder import (
-    EVAL_COLUMNS,
-    METRICS_COLUMNS,
-    RunFolder,
-    checkpoint_path,
-    csv_text,
-    eval_row,
-    finite_json,
-    flock,
-    fmt_cell,
-    metrics_row,
-    read_play_record,
-    seed_dir,
-    table_rows,
-    write_json_atomic,
-    write_text_atomic,
+from hoapcom.app.events import EpisodeDone, Report
+from hoapcom.app.rollouts import Entry, Play, play
+from hoapcom.app.run_folder import EVAL_COLUMNS, eval_row, finite_json, metrics_row
+from hoapcom.app.seed_loop import (
+    SeedState,
+    Step,
+    consume,
+    finish_seed,
+    load_seed_state,
+    run_seed,
+    seed_folder,
+    write_final_eval,
 )
-from hoapcom.app.selections import SeedRecord, selections_done, write_selections
+from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import ActorCritic, CheckpointError, DivergenceError
+
+PlayedEpisode = tuple[dict[str, Any], dict[str, list[Any]]]
 
 
 def new_actor_critic(config: RunConfig, seed: int) -> ActorCritic:
@@ -63,75 +51,98 @@ def new_actor_critic(config: RunConfig, seed: int) -> ActorCritic:
     return learner
 
 
-@dataclass
-class SeedState:
-    """What a seed checkpoint holds besides the run config."""
+class ActorCriticStrategy:
+    """The actor-critic's part of the seed loop
+    (:class:`hoapcom.app.seed_loop.SeedStrategy`): a step is one episode, played here."""
 
-    learner: ActorCritic
-    rows: list[list[Any]]  # metrics.csv rows
-    evals: list[list[Any]]  # evals.csv rows
-    eval_learners: list[dict[str, Any] | None]  # the learner state of each eval row, if kept
-    wall: float  # training wall time [s]
+    def __init__(self, config: RunConfig, seed: int, make_env: Callable[[RunConfig], Any]):
+        self.config, self.seed, self.make_env = config, seed, make_env
+        self.env: Any = None  # built at the first play
+        self.scaler = make_scaler(config)
+        self.steps = 0  # episodes trained by this strategy
 
+    def new_learner(self, config: RunConfig, seed: int) -> ActorCritic:
+        return new_actor_critic(config, seed)
 
-def load_seed_state(out: Path, config: RunConfig, seed: int) -> SeedState:
-    """The seed's state from its checkpoint (or a fresh one)."""
-    path = checkpoint_path(out, seed)
-    if not path.exists():
-        check_missing_checkpoint(out, config, seed)
-        return SeedState(new_actor_critic(config, seed), [], [], [], 0.0)
-    ck = read_seed_checkpoint(path)
-    check_checkpoint(ck, config, seed)
-    try:
-        learner = ck.learner()
-        assert isinstance(learner, ActorCritic)
-        rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
-        evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
+    def restore(self, path: Path, state: SeedState) -> None:
+        learner, evals, episode = state.learner, state.evals, state.episodes
         # checkpoints written before 2026-12-14 kept no learner states for their evaluations,
         # except that an evaluation at the checkpoint's own episode played this very learner
-        kept = ck.payload.get("eval_learners")
+        kept = state.payload.get("eval_learners")
         if kept is None:
             kept = [None] * len(evals)
-            if evals and evals[-1][EVAL_COLUMNS.index("episode")] == ck.episode:
+            if evals and evals[-1][EVAL_COLUMNS.index("episode")] == episode:
                 kept[-1] = learner.state_dict()
-        eval_learners = [d if isinstance(d, dict) else None for d in kept]
-        wall = float(ck.payload["train_wall_seconds"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(
-            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
-            f"{seed}, or restore the file"
-        ) from None
-    if len(rows) != ck.episode or (rows and rows[-1][1] != ck.episode - 1):
-        raise CheckpointError(
-            f"checkpoint {path} is inconsistent ({len(rows)} metrics rows for {ck.episode} "
-            f"episodes): delete {path.parent} to retrain seed {seed}"
+        state.eval_learners = [d if isinstance(d, dict) else None for d in kept]
+        rows = state.rows
+        if len(rows) != episode or (rows and rows[-1][1] != episode - 1):
+            raise CheckpointError(
+                f"checkpoint {path} is inconsistent ({len(rows)} metrics rows for {episode} "
+                f"episodes): delete {path.parent} to retrain seed {self.seed}"
+            )
+        if len(state.eval_learners) != len(evals):
+            raise CheckpointError(
+                f"checkpoint {path} is inconsistent ({len(state.eval_learners)} kept learner "
+                f"states for {len(evals)} evaluations): delete {path.parent} to retrain seed "
+                f"{self.seed}"
+            )
+
+    def done(self, state: SeedState) -> bool:
+        return bool(state.learner.episode >= self.config.episodes)
+
+    def checkpoint_due(self, state: SeedState, step: Step) -> bool:
+        done = state.learner.episode
+        return done % self.config.checkpoint_every == 0 or done == self.config.episodes
+
+    def play_deterministic(self, policy: Any) -> PlayedEpisode:
+        """The policy played without exploration."""
+        if self.env is None:
+            self.env = self.make_env(self.config)
+        return play(self.env, LearnedPolicy(policy, self.scaler))
+
+    def close(self) -> None:
+        if self.env is not None:
+            self.env.close()
+            self.env = None
+
+    def step(self, state: SeedState) -> Generator[list[Entry], list[Play], Step]:
+        yield from ()  # plays in this process: no batch for a driver
+        self.steps += 1
+        if self.env is None:
+            self.env = self.make_env(self.config)
+        config, seed, learner = self.config, self.seed, state.learner
+        idx = learner.episode
+        t0 = time.perf_counter()
+        explorer = ExploringPolicy(learner, self.scaler)
+        learner.begin_episode()
+        try:
+            outcome, traj = play(self.env, explorer, explorer.observe)
+        except DivergenceError:
+            learner.abort_episode()
+            raise
+        dt = time.perf_counter() - t0
+        outcome = finite_json(outcome)  # a non-finite value: an empty cell
+        ret = explorer.episode_return
+        row = metrics_row(seed, idx, ret, len(traj["t"]), outcome, dt)
+        evals, kept = [], []
+        if config.eval_every and (idx + 1) % config.eval_every == 0:
+            t1 = time.perf_counter()
+            o, tr = self.play_deterministic(learner)
+            evals.append(eval_row(seed, idx + 1, sum(tr["reward"]), o, time.perf_counter() - t1))
+            kept.append(learner.state_dict())
+        return Step(
+            rows=[row],
+            evals=evals,
+            wall=dt,
+            event=EpisodeDone(seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])),
+            index=idx,
+            eval_learners=kept,
         )
-    if len(eval_learners) != len(evals):
-        raise CheckpointError(
-            f"checkpoint {path} is inconsistent ({len(eval_learners)} kept learner states for "
-            f"{len(evals)} evaluations): delete {path.parent} to retrain seed {seed}"
-        )
-    return SeedState(learner, rows, evals, eval_learners, wall)
-
-
-def _save(out: Path, config: RunConfig, seed: int, st: SeedState) -> None:
-    payload = seed_payload(
-        config, seed, st.learner.state_dict(), st.rows, st.evals, st.eval_learners, st.wall
-    )
-    write_seed_checkpoint(checkpoint_path(out, seed), payload)
-
-
-def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
-    """Whether final_eval.json is there for this episode count and these settings."""
-    path = RunFolder(out).seed(seed).final_eval_json
-    return read_play_record(path, episode, config.play_settings()) is not None
 
 
 def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether the final evaluation and every selection are written for this episode count."""
-    return final_eval_done(out, config, seed, episode) and selections_done(
-        out, config, seed, episode
-    )
+    return loop_seed_done(out, config, seed, episode)
 
 
 def train_actor_critic_seed(
@@ -151,93 +162,40 @@ def train_actor_critic_seed(
     :class:`~hoapcom.app.events.EpisodeDone`. ``parent_pid``: stop (the checkpoint is on disk) when
     that process is gone. ``on_episode(seed, episode)`` is called after each episode (tests).
     """
-    sdir = seed_dir(out, seed)
-    sdir.mkdir(parents=True, exist_ok=True)
-    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
-        st = load_seed_state(out, config, seed)
-        learner, rows, evals = st.learner, st.rows, st.evals
-        # The live logs restart from the checkpoint: rows after it are replayed identically.
-        own = RunFolder(out).seed(seed)
-        log_path, eval_path = own.metrics_csv, own.evals_csv
-        write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
-        if config.eval_every:
-            write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
-        report(SeedStarted(seed, learner.episode))
-        if learner.episode >= config.episodes and (
-            not evaluate or seed_done(out, config, seed, learner.episode)
-        ):
-            return
-        env = make_env(config)
-        scaler = make_scaler(config)
-
-        def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-            return play(env, LearnedPolicy(policy, scaler))
-
-        try:
-            with log_path.open("a", newline="") as log:
-                writer = csv.writer(log, lineterminator="\n")
-                while learner.episode < config.episodes:
-                    if parent_pid is not None and os.getppid() != parent_pid:
-                        return  # the parent died (kill -9): stop, the checkpoint is on disk
-                    idx = learner.episode
-                    t0 = time.perf_counter()
-                    explorer = ExploringPolicy(learner, scaler)
-                    learner.begin_episode()
-                    try:
-                        outcome, traj = play(env, explorer, explorer.observe)
-                    except DivergenceError:
-                        learner.abort_episode()
-                        raise
-                    dt = time.perf_counter() - t0
-                    st.wall += dt
-                    outcome = finite_json(outcome)  # a non-finite value: an empty cell
-                    ret, n_steps = explorer.episode_return, len(traj["t"])
-                    row = metrics_row(seed, idx, ret, n_steps, outcome, dt)
-                    rows.append(row)
-                    writer.writerow([fmt_cell(v) for v in row])
-                    log.flush()
-                    if config.eval_every and (idx + 1) % config.eval_every == 0:
-                        t1 = time.perf_counter()
-                        o, tr = play_deterministic(learner)
-                        evals.append(
-                            eval_row(seed, idx + 1, sum(tr["reward"]), o, time.perf_counter() - t1)
-                        )
-                        st.eval_learners.append(learner.state_dict())
-                        with eval_path.open("a", newline="") as ef:
-                            csv.writer(ef, lineterminator="\n").writerow(
-                                [fmt_cell(v) for v in evals[-1]]
-                            )
-                    if (idx + 1) % config.checkpoint_every == 0 or idx + 1 == config.episodes:
-                        _save(out, config, seed, st)
-                    report(
-                        EpisodeDone(
-                            seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])
-                        )
-                    )
-                    if on_episode is not None:
-                        on_episode(seed, idx)
-            if evaluate and not final_eval_done(out, config, seed, learner.episode):
-                o, traj = play_deterministic(learner)
-                record = {
-                    "seed": seed,
-                    "episode": learner.episode,
-                    "outcome": o,
-                    "trajectory": traj,
-                    "state_x_range_m": list(config.state_x_range_m),
-                    **config.play_settings(),
-                }
-                write_json_atomic(own.final_eval_json, finite_json(record))
-            rec = SeedRecord(
+    strategy = ActorCriticStrategy(config, seed, make_env)
+    orphaned = None if parent_pid is None else (lambda: os.getppid() != parent_pid)
+    try:
+        consume(
+            run_seed(
                 out,
                 config,
                 seed,
-                learner.state_dict(),
-                rows,
-                evals,
-                st.wall,
-                play_deterministic,
-                eval_learners=st.eval_learners,
+                strategy,
+                report,
+                learner_type=ActorCritic,
+                live_evals=bool(config.eval_every),
+                stop=orphaned,
+                on_step=on_episode,
             )
-            write_selections(rec, evaluate)
-        finally:
-            env.close()
+        )
+        if orphaned is not None and orphaned():
+            return  # the parent died (kill -9): stop, the checkpoint is on disk
+        with seed_folder(out, seed):
+            st = load_seed_state(out, config, seed, strategy, ActorCritic)
+            if not strategy.done(st):
+                return
+            if seed_done(out, config, seed, st.episodes) if evaluate else not strategy.steps:
+                return  # evaluated before (without evaluate: nothing new to hand on)
+            finish_seed(
+                out,
+                config,
+                seed,
+                st,
+                strategy.play_deterministic,
+                final=lambda: write_final_eval(
+                    out, config, seed, st.episodes, strategy.play_deterministic(st.learner)
+                ),
+                evaluate=evaluate,
+            )
+    finally:
+        strategy.close()

@@ -2,8 +2,10 @@
 
 Each generation the learner proposes ``learner.population`` weight vectors; they are played,
 together with the current mean (the deterministic policy), as one batch, in order, and the
-candidates' returns are told to the learner. :func:`seed_generations` is that loop as a
-generator: it yields each generation's batch and is sent its plays, so the driver
+candidates' returns are told to the learner: :class:`EpisodicStrategy` is that generation as
+a step of the one seed loop (:mod:`hoapcom.app.seed_loop`), and :func:`seed_generations` runs
+it. The loop is a generator: it yields each generation's batch and is sent its plays, so the
+driver
 (:func:`hoapcom.app.jobs.run_episodic`) can keep the batches of all seeds in flight on one
 rollout executor (:mod:`hoapcom.app.rollouts`) while every seed still sees its own plays in
 order. Every generation ends with an atomic checkpoint, so a resume repeats at most the
@@ -21,52 +23,40 @@ seed:
   generation past that many episodes, around the best standing play so far (a local search);
   the restart is part of the learner's checkpoint;
 - ``seed_N/best.npz`` and ``best_eval.json``: the best standing play of the whole training,
-  candidate or mean (:data:`hoapcom.app.selections.BEST_PLAY_SELECTION`), as a seed checkpoint
+  candidate or mean, kept by the loop's callback :class:`hoapcom.app.best_play.BestPlayRecord`
+  and written by :data:`hoapcom.app.selections.BEST_PLAY_SELECTION` as a seed checkpoint
   whose policy weights are that play's; ``python -m hoapcom.evaluate --policy`` replays it.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import math
 from collections.abc import Callable, Generator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hoapcom.app import robust
-from hoapcom.app.checkpoints import (
-    check_checkpoint,
-    check_missing_checkpoint,
-    read_init_source,
-    read_seed_checkpoint,
-    seed_payload,
-    write_seed_checkpoint,
-)
+from hoapcom.app.best_play import BestPlayRecord
+from hoapcom.app.checkpoints import read_init_source
 from hoapcom.app.config import RunConfig
-from hoapcom.app.events import GenerationDone, Report, SeedStarted
+from hoapcom.app.events import GenerationDone, Report
 from hoapcom.app.rollouts import Entry, InProcessExecutor, Play, RolloutExecutor
-from hoapcom.app.run_folder import (
-    EVAL_COLUMNS,
-    METRICS_COLUMNS,
-    RunFolder,
-    checkpoint_path,
-    csv_text,
-    eval_row,
-    finite_json,
-    flock,
-    fmt_cell,
-    metrics_row,
-    read_play_record,
-    seed_dir,
-    table_rows,
-    write_json_atomic,
-    write_text_atomic,
+from hoapcom.app.run_folder import RunFolder, eval_row, metrics_row
+from hoapcom.app.seed_loop import (
+    Batches,
+    PlayedPolicy,
+    SeedCallback,
+    SeedState,
+    Step,
+    finish_seed,
+    load_seed_state,
+    run_seed,
+    seed_folder,
+    write_final_eval,
 )
-from hoapcom.app.selections import SeedRecord, selections_done, write_selections
+from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner
 
 #: the paper's own rule for an episode: no stand after it, no heel-lift fall
@@ -110,92 +100,19 @@ def _new_learner(config: RunConfig, seed: int) -> EpisodicLearner:
     return make_episodic_learner(config.learner, np.random.default_rng(seed), theta0)
 
 
-@dataclass
-class BestPlay:
-    """The best standing play so far: its weights and its evals.csv-style row."""
-
-    theta: np.ndarray
-    row: list[Any]  # EVAL_COLUMNS; episode = the play's training-episode index
-    what: str  # "candidate" or "mean"
-
-    @property
-    def momentum(self) -> float:
-        return float(self.row[EVAL_COLUMNS.index("momentum")])
-
-    def to_payload(self) -> dict[str, Any]:
-        return {"theta": self.theta, "row": self.row, "what": self.what}
-
-    @classmethod
-    def from_payload(cls, d: Any) -> BestPlay | None:
-        if d is None:
-            return None
-        return cls(np.asarray(d["theta"], dtype=float), list(d["row"]), str(d["what"]))
-
-
-def _better(best: BestPlay | None, theta: np.ndarray, row: list[Any], what: str) -> BestPlay | None:
-    """best, or the play (theta, row) if it stood and has a larger momentum (earliest on ties)."""
-    m = row[EVAL_COLUMNS.index("momentum")]
-    fell = row[EVAL_COLUMNS.index("fell")] or row[EVAL_COLUMNS.index("jumped")]
-    if m is None or fell or not math.isfinite(float(m)):
-        return best
-    if best is not None and float(m) <= best.momentum:
-        return best
-    return BestPlay(np.array(theta, dtype=float), list(row), what)
-
-
-def _load(
-    out: Path, config: RunConfig, seed: int
-) -> tuple[EpisodicLearner, list, list, float, BestPlay | None]:
-    """(learner, metrics rows, eval rows, wall, best play) from the seed's checkpoint, or fresh."""
-    path = checkpoint_path(out, seed)
-    if not path.exists():
-        check_missing_checkpoint(out, config, seed)
-        return _new_learner(config, seed), [], [], 0.0, None
-    ck = read_seed_checkpoint(path)
-    check_checkpoint(ck, config, seed)
-    learner = ck.learner()
-    assert isinstance(learner, EpisodicLearner)
-    try:
-        rows = table_rows(ck.payload["metrics"], METRICS_COLUMNS)
-        evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
-        wall = float(ck.payload["train_wall_seconds"])
-        best = BestPlay.from_payload(ck.payload.get("best_play"))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(
-            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
-            f"{seed}, or restore the file"
-        ) from None
-    if len(rows) != learner.episodes or len(evals) != learner.generation:
-        raise CheckpointError(
-            f"checkpoint {path} is inconsistent ({len(rows)} metrics rows and {len(evals)} "
-            f"evaluations for {learner.generation} generations of {learner.population}): "
-            f"delete {path.parent} to retrain seed {seed}"
-        )
-    return learner, rows, evals, wall, best
-
-
 def _eval_row(seed: int, episode: int, play: Play) -> list[Any]:
     return eval_row(seed, episode, play.episode_return, play.outcome, play.wall_seconds)
 
 
-def _append(path: Path, rows: list[list[Any]]) -> None:
-    with path.open("a", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        for r in rows:
-            w.writerow([fmt_cell(v) for v in r])
-
-
-def final_eval_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
-    """Whether final_eval.json is there for this episode count and these settings."""
-    path = RunFolder(out).seed(seed).final_eval_json
-    d = read_play_record(path, episode, config.play_settings())
-    return d is not None and (paper_rule_config(config) is None or "paper_rule" in d)
+def _load(out: Path, config: RunConfig, seed: int) -> SeedState:
+    """The seed's state from its checkpoint (the best play in its payload)."""
+    return load_seed_state(out, config, seed, EpisodicStrategy(out, config, seed), EpisodicLearner)
 
 
 def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether the final evaluation and every selection are written for this episode count."""
-    return final_eval_done(out, config, seed, episode) and selections_done(
-        out, config, seed, episode
+    return loop_seed_done(
+        out, config, seed, episode, paper_rule=paper_rule_config(config) is not None
     )
 
 
@@ -210,14 +127,7 @@ def _final_eval(
     """The final mean under the run's rules (on the executor) and under the paper's."""
     theta = np.array(learner.theta)
     play = executor.play([theta])[0]
-    record: dict[str, Any] = {
-        "seed": seed,
-        "episode": learner.episodes,
-        "outcome": play.outcome,
-        "trajectory": play.trajectory,
-        "state_x_range_m": list(config.state_x_range_m),
-        **config.play_settings(),
-    }
+    paper_rule = None
     paper = paper_rule_config(config)
     if paper is not None:
         ex = InProcessExecutor(paper, env_factory)
@@ -225,18 +135,104 @@ def _final_eval(
             p = ex.play([theta])[0]
         finally:
             ex.close()
-        record["paper_rule"] = {
+        paper_rule = {
             "task_changes": dict(PAPER_RULE),
             "outcome": p.outcome,
             "trajectory": p.trajectory,
         }
-    write_json_atomic(RunFolder(out).seed(seed).final_eval_json, finite_json(record))
+    write_final_eval(
+        out, config, seed, learner.episodes, (play.outcome, play.trajectory), paper_rule
+    )
 
 
-#: a seed's training as a generator: yields a generation's weight vectors (the mean first,
-#: then the candidates, each in every world of a robust generation), is sent their plays in the
-#: same order
-SeedSteps = Generator[list[Entry], list[Play], None]
+class EpisodicStrategy:
+    """An episodic learner's part of the seed loop (:class:`hoapcom.app.seed_loop.SeedStrategy`):
+    a step is one generation, the mean and the candidates played as one batch; the checkpoint
+    is written after every generation."""
+
+    def __init__(self, out: Path, config: RunConfig, seed: int, workers: int = 1) -> None:
+        self.out, self.config, self.seed, self.workers = out, config, seed, workers
+        self.best = BestPlayRecord()
+
+    def new_learner(self, config: RunConfig, seed: int) -> EpisodicLearner:
+        return _new_learner(config, seed)
+
+    def restore(self, path: Path, state: SeedState) -> None:
+        learner = state.learner
+        self.best = BestPlayRecord.from_checkpoint(state.payload)
+        if len(state.rows) != learner.episodes or len(state.evals) != learner.generation:
+            raise CheckpointError(
+                f"checkpoint {path} is inconsistent ({len(state.rows)} metrics rows and "
+                f"{len(state.evals)} evaluations for {learner.generation} generations of "
+                f"{learner.population}): delete {path.parent} to retrain seed {self.seed}"
+            )
+
+    def done(self, state: SeedState) -> bool:
+        return bool(state.learner.generation >= self.config.generations)
+
+    def checkpoint_due(self, state: SeedState, step: Step) -> bool:
+        return True
+
+    def step(self, state: SeedState) -> Generator[list[Entry], list[Play], Step]:
+        config, seed, learner = self.config, self.seed, state.learner
+        restart_at = config.learner.restart_generation
+        if restart_at and learner.generation == restart_at and restart_at not in learner.restarts:
+            # the local phase: around the best standing play so far (else the mean)
+            best = self.best.best
+            around = learner.theta if best is None else best.theta
+            learner.restart(np.array(around), config.learner.restart_sigma_factor)
+        candidates = learner.ask()
+        e0 = learner.episodes
+        mean_theta = np.array(learner.theta)
+        draws = (
+            robust.generation_worlds(config, seed, learner.generation)
+            if robust.active(config, e0)
+            else []
+        )
+        batch: list[Entry] = [mean_theta, *(robust.entries(candidates, draws) or candidates)]
+        plays = yield batch
+        if len(plays) != len(batch):  # pragma: no cover - a driver bug
+            raise RuntimeError(f"seed {seed}: {len(plays)} plays for {len(batch)}")
+        played = plays
+        if draws:  # the candidates' scores over their worlds; the mean's nominal play
+            scored, world_rows = robust.score(config, seed, e0, plays[1:], draws)
+            robust.append_rows(RunFolder(self.out).seed(seed).worlds_csv, world_rows)
+            plays = [plays[0], *scored]  # type: ignore[list-item]
+        returns = [p.episode_return for p in plays]
+        if learner.constrained:
+            limit = config.learner.tilt_constraint_deg
+            g = [float(p.outcome["foot_tilt_max_deg"]) - limit for p in plays]
+            learner.tell(returns[1:], g[1:], mean=(returns[0], g[0]))
+        else:
+            learner.tell(returns[1:])
+        plays = [judged(config, p) for p in plays]
+        mean, cand = plays[0], plays[1:]
+        new_eval = _eval_row(seed, e0, mean)
+        known = [PlayedPolicy(mean_theta, new_eval, "mean")]
+        if not draws:  # a robust score is not one play
+            known += [
+                PlayedPolicy(candidates[i], _eval_row(seed, e0 + i, p), "candidate")
+                for i, p in enumerate(cand)
+            ]
+        falls = sum(bool(p.outcome.get("fell") or p.outcome.get("jumped")) for p in cand)
+        return Step(
+            rows=[
+                metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
+                for i, p in enumerate(cand)
+            ],
+            evals=[new_eval],
+            wall=sum(p.wall_seconds for p in played) / max(1, self.workers),
+            event=GenerationDone(
+                seed=seed,
+                generation=learner.generation,
+                episodes=learner.episodes,
+                population=learner.population,
+                mean_outcome=mean.outcome,
+                falls=falls,
+            ),
+            index=learner.generation,
+            plays=known,
+        )
 
 
 def seed_generations(
@@ -247,7 +243,7 @@ def seed_generations(
     *,
     workers: int = 1,
     on_generation: Callable[[int, int], None] | None = None,
-) -> SeedSteps:
+) -> Batches:
     """Train seed ``seed`` to ``config.generations`` generations, one batch per generation.
 
     Yields each generation's weight vectors, the current mean first and then the learner's
@@ -259,89 +255,23 @@ def seed_generations(
     closed. A seed's ``train_wall_seconds`` grows by its plays' summed time over ``workers``:
     its share of the run's wall time, whatever the other seeds do meanwhile.
     """
-    sdir = seed_dir(out, seed)
-    sdir.mkdir(parents=True, exist_ok=True)
-    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
-        learner, rows, evals, wall, best = _load(out, config, seed)
-        own = RunFolder(out).seed(seed)
-        log_path, eval_path, worlds_path = own.metrics_csv, own.evals_csv, own.worlds_csv
-        write_text_atomic(log_path, csv_text(METRICS_COLUMNS, rows))
-        write_text_atomic(eval_path, csv_text(EVAL_COLUMNS, evals))
-        robust.keep_rows(worlds_path, learner.episodes)
-        report(SeedStarted(seed, learner.episodes))
-        restart_at = config.learner.restart_generation
-        while learner.generation < config.generations:
-            if (
-                restart_at
-                and learner.generation == restart_at
-                and restart_at not in learner.restarts
-            ):
-                # the local phase: around the best standing play so far (else the mean)
-                around = learner.theta if best is None else best.theta
-                learner.restart(np.array(around), config.learner.restart_sigma_factor)
-            candidates = learner.ask()
-            e0 = learner.episodes
-            mean_theta = np.array(learner.theta)
-            draws = (
-                robust.generation_worlds(config, seed, learner.generation)
-                if robust.active(config, e0)
-                else []
-            )
-            batch: list[Entry] = [mean_theta, *(robust.entries(candidates, draws) or candidates)]
-            plays = yield batch
-            if len(plays) != len(batch):  # pragma: no cover - a driver bug
-                raise RuntimeError(f"seed {seed}: {len(plays)} plays for {len(batch)}")
-            played = plays
-            if draws:  # the candidates' scores over their worlds; the mean's nominal play
-                scored, world_rows = robust.score(config, seed, e0, plays[1:], draws)
-                robust.append_rows(worlds_path, world_rows)
-                plays = [plays[0], *scored]  # type: ignore[list-item]
-            returns = [p.episode_return for p in plays]
-            if learner.constrained:
-                limit = config.learner.tilt_constraint_deg
-                g = [float(p.outcome["foot_tilt_max_deg"]) - limit for p in plays]
-                learner.tell(returns[1:], g[1:], mean=(returns[0], g[0]))
-            else:
-                learner.tell(returns[1:])
-            plays = [judged(config, p) for p in plays]
-            mean, cand = plays[0], plays[1:]
-            new_rows = [
-                metrics_row(seed, e0 + i, p.episode_return, p.n_steps, p.outcome, p.wall_seconds)
-                for i, p in enumerate(cand)
-            ]
-            new_eval = _eval_row(seed, e0, mean)
-            best = _better(best, mean_theta, new_eval, "mean")
-            for i, p in enumerate(cand if not draws else []):  # a robust score is not one play
-                best = _better(best, candidates[i], _eval_row(seed, e0 + i, p), "candidate")
-            rows += new_rows
-            evals.append(new_eval)
-            wall += sum(p.wall_seconds for p in played) / max(1, workers)
-            payload = seed_payload(
-                config,
-                seed,
-                learner.state_dict(),
-                rows,
-                evals,
-                [],
-                wall,
-                best_play=None if best is None else best.to_payload(),
-            )
-            write_seed_checkpoint(checkpoint_path(out, seed), payload)
-            _append(log_path, new_rows)
-            _append(eval_path, [new_eval])
-            falls = sum(bool(p.outcome.get("fell") or p.outcome.get("jumped")) for p in cand)
-            report(
-                GenerationDone(
-                    seed=seed,
-                    generation=learner.generation,
-                    episodes=learner.episodes,
-                    population=learner.population,
-                    mean_outcome=mean.outcome,
-                    falls=falls,
-                )
-            )
-            if on_generation is not None:
-                on_generation(seed, learner.generation)
+    strategy = EpisodicStrategy(out, config, seed, workers)
+    worlds = RunFolder(out).seed(seed).worlds_csv
+
+    def callbacks(state: SeedState) -> list[SeedCallback]:
+        robust.keep_rows(worlds, state.learner.episodes)
+        return [strategy.best]
+
+    return run_seed(
+        out,
+        config,
+        seed,
+        strategy,
+        report,
+        learner_type=EpisodicLearner,
+        callbacks=callbacks,
+        on_step=on_generation,
+    )
 
 
 def evaluate_seed(
@@ -353,48 +283,27 @@ def evaluate_seed(
 ) -> None:
     """The final evaluation and the selections of a trained seed (from its checkpoint), played
     on ``executor`` when it plays by the run's own rules, else in this process."""
-    sdir = seed_dir(out, seed)
-    with flock(sdir / ".lock", f"seed folder {sdir}", wait_s=60.0):
-        learner, rows, evals, wall, best = _load(out, config, seed)
+    with seed_folder(out, seed):
+        st = _load(out, config, seed)
         # the reported plays follow the run's own rules (the candidates' may differ)
         same_rules = training_config(config) is config
         rules = executor if same_rules else InProcessExecutor(config, env_factory)
+
+        def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+            p = rules.play([np.asarray(policy.theta)])[0]
+            return p.outcome, p.trajectory
+
         try:
-            _evaluate(out, config, seed, learner, rows, evals, wall, best, rules, env_factory)
+            finish_seed(
+                out,
+                config,
+                seed,
+                st,
+                play_deterministic,
+                final=lambda: _final_eval(out, config, seed, st.learner, rules, env_factory),
+                paper_rule=paper_rule_config(config) is not None,
+                best_play=BestPlayRecord.from_checkpoint(st.payload).state(),
+            )
         finally:
             if rules is not executor:
                 rules.close()
-
-
-def _evaluate(
-    out: Path,
-    config: RunConfig,
-    seed: int,
-    learner: EpisodicLearner,
-    rows: list,
-    evals: list,
-    wall: float,
-    best: BestPlay | None,
-    executor: RolloutExecutor,
-    env_factory: Callable[[RunConfig], Any] | None,
-) -> None:
-    """The final mean's evaluation and the selections, played on ``executor``."""
-    if not final_eval_done(out, config, seed, learner.episodes):
-        _final_eval(out, config, seed, learner, executor, env_factory)
-
-    def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-        p = executor.play([np.asarray(policy.theta)])[0]
-        return p.outcome, p.trajectory
-
-    rec = SeedRecord(
-        out,
-        config,
-        seed,
-        learner.state_dict(),
-        rows,
-        evals,
-        wall,
-        play_deterministic,
-        best_play=None if best is None else best.to_payload(),
-    )
-    write_selections(rec)

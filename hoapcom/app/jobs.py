@@ -24,10 +24,11 @@ from typing import TYPE_CHECKING, Any
 from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
 from hoapcom.app.config import USER_ERRORS, RunConfig
-from hoapcom.app.episodic_seed import SeedSteps, evaluate_seed, seed_generations, training_config
+from hoapcom.app.episodic_seed import evaluate_seed, seed_generations, training_config
 from hoapcom.app.events import BaselinePlayed, Report
 from hoapcom.app.rollouts import RolloutExecutor, play
 from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
+from hoapcom.app.seed_loop import Batches
 from hoapcom.learn import CheckpointError, DivergenceError
 
 if TYPE_CHECKING:
@@ -288,10 +289,10 @@ def _train_seeds(
     """Drive the seeds' :func:`seed_generations` together; each seed's failure or None."""
     waiting = list(seeds)
     result: dict[str, SeedFailure | None] = {}
-    running: dict[int, tuple[Job, SeedSteps]] = {}  # ticket -> (job, its generator)
+    running: dict[int, tuple[Job, Batches]] = {}  # ticket -> (job, its generator)
     limit = len(seeds) if at_once is None else max(1, at_once)
 
-    def advance(job: Job, steps: SeedSteps, sent: Any) -> None:
+    def advance(job: Job, steps: Batches, sent: Any) -> None:
         """Send the plays (or the error) in, submit the next batch or finish the seed."""
         request: list[Any] | None = None
 

@@ -42,7 +42,7 @@ BEST_SELECTION = (
     "kept (a checkpoint of the older format, without eval_learners, kept none, except the "
     "evaluation at its own episode, which played the checkpointed learner)"
 )
-#: the selection of an episodic learner's best.npz (hoapcom.episodic_seed)
+#: the selection of an episodic learner's best.npz (kept by hoapcom.app.best_play.BestPlayRecord)
 BEST_PLAY_SELECTION = (
     "the deterministic play of the training (every candidate and every generation's mean) with "
     "the largest ball momentum among those that neither fell nor jumped (the stand after the "
