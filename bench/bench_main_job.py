@@ -22,6 +22,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, table, write_json  # noqa: E402
 
+from hoapcom.app.run_folder import RunFolder
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -40,7 +42,7 @@ def read_run(run: Path) -> dict:
     plays, play_s = 0, 0.0
     for s in seeds:
         for name in ("metrics.csv", "evals.csv"):
-            path = run / f"seed_{s}" / name
+            path = RunFolder(run).seed(s).path / name
             if path.is_file():
                 n, w = _sum_wall(path)
             elif name == "metrics.csv":  # a folder that keeps the seeds' rows in the run's table

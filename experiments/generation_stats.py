@@ -18,6 +18,8 @@ import statistics
 import sys
 from pathlib import Path
 
+from hoapcom.app.run_folder import RunFolder
+
 
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as f:
@@ -27,7 +29,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def _seed_rows(run: Path, seed: int) -> list[dict[str, str]]:
     """The seed's training episodes: its own table, or its rows of the run's merged one (a
     committed run keeps only the merged table)."""
-    own = run / f"seed_{seed}" / "metrics.csv"
+    own = RunFolder(run).seed(seed).metrics_csv
     if own.is_file():
         return _rows(own)
     return [r for r in _rows(run / "metrics.csv") if r["seed"] == str(seed)]
@@ -44,7 +46,7 @@ def block_stats(run: Path, block: int) -> dict[str, list[dict[str, float | int]]
     hold = float(json.loads((run / "summary.json").read_text())["baseline_momentum"])
     out: dict[str, list[dict[str, float | int]]] = {}
     for seed in config["run"]["seeds"]:
-        evals = _rows(run / f"seed_{seed}" / "evals.csv")
+        evals = _rows(RunFolder(run).seed(seed).evals_csv)
         cands = _seed_rows(run, seed)
         rows = []
         for g0 in range(0, len(evals), block):

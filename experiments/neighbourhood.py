@@ -29,6 +29,7 @@ import numpy as np
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
 from hoapcom.app.rollouts import make_executor
+from hoapcom.app.run_folder import RunFolder
 
 
 def _stood(outcome: dict[str, Any]) -> bool:
@@ -37,7 +38,7 @@ def _stood(outcome: dict[str, Any]) -> bool:
 
 def fall_causes(run: Path, seed: int, population: int, tail: int, tilt_limit: float) -> dict:
     """Over the last ``tail`` generations: the share that fell, and of those, by the heel rule."""
-    own = run / f"seed_{seed}" / "metrics.csv"  # a committed run keeps only the merged table
+    own = RunFolder(run).seed(seed).metrics_csv  # a committed run keeps only the merged table
     with (own if own.is_file() else run / "metrics.csv").open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["seed"] == str(seed)][-tail * population :]
     fell = [r for r in rows if r["fell"] == "1" or r["jumped"] == "1"]
@@ -57,7 +58,7 @@ def probe(run: Path, scales: list[float], draws: int, workers: int, tail: int) -
     ex = make_executor(config, workers)
     try:
         for seed in config.seeds:
-            sdir = run / f"seed_{seed}"
+            sdir = RunFolder(run).seed(seed).path
             learner = read_seed_checkpoint(sdir / "checkpoint.npz").learner()
             std = np.asarray(learner.search_std, dtype=float)
             centres = {

@@ -34,7 +34,7 @@ from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing
 from hoapcom.sim.errors import PolicyError
 from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
-from hoapcom.sim.trace import MonitorRecord, Recorder, TickRecord
+from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
 from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController, TickOutput
@@ -81,7 +81,7 @@ class PunchEnv:
         self.monitor_every = int(monitor_every)
         # called before every control tick with (t, world): pushes, perturbations, tests
         self.disturbance = disturbance
-        # read-only observers of every tick (hoapcom.sim.trace.Recorder): traces, video frames
+        # read-only observers of every tick (hoapcom.sim.records.Recorder): traces, video frames
         self.recorders: tuple[Recorder, ...] = ()
         self._start_snapshot: tuple | None = None
         # zero_until -> (snapshot, transitions, state, solver fallbacks) of the shared start

@@ -16,52 +16,17 @@ with the transitions and the outcome; :mod:`hoapcom.sim.video` and the figures r
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from hoapcom.sim.episode import PunchEnv, run_episode
+from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
 
 if TYPE_CHECKING:
-    from hoapcom.sim.episode import PunchEnv
     from hoapcom.sim.outcome import Outcome, Transition
     from hoapcom.sim.policies import Policy
 
 __all__ = ["EpisodeTrace", "Recorder", "TickRecord", "MonitorRecord", "record_episode"]
-
-
-@dataclass(frozen=True)
-class TickRecord:
-    """One control tick as the episode saw it, after the physics step."""
-
-    t: float  # s, the world's time after the tick
-    v_ref_x: float  # m/s, the learner's action (NaN: hold, the CoM held by the outer loop)
-    com_vel_cmd: np.ndarray  # (2,) m/s, world: the CoM velocity the balance stack commanded
-    p_obj: np.ndarray  # (2,) m, world: the PID's ZMP objective
-    zmp: np.ndarray  # (2,) m, world: the measured ZMP (NaN: no sole on the floor)
-    zmp_margin: float  # m, its signed distance to the support polygon's edge (NaN: none)
-
-
-@dataclass(frozen=True)
-class MonitorRecord:
-    """One monitoring tick (every ``env.monitor_every`` ticks): the measured robot and ball."""
-
-    t: float  # s
-    com: np.ndarray  # (3,) m, world: the measured CoM
-    com_margin: float  # m, its signed distance to the support polygon's edge (< -fall_margin: fell)
-    tilt_deg: np.ndarray  # (2,) deg: the left and right soles' tilt from flat
-    fist: np.ndarray  # (3,) m, world: the right fist
-    ball: np.ndarray  # (3,) m, world: the ball's centre
-    ball_velocity: np.ndarray  # (3,) m/s, world
-    q: np.ndarray  # (n,) rad: the measured joint angles (the robot's joint order)
-    base_position: np.ndarray  # (3,) m, world: the torso's link frame
-    base_quaternion: np.ndarray  # (4,) x, y, z, w
-
-
-class Recorder(Protocol):
-    """What the episode calls when recorders are attached (``env.recorders``)."""
-
-    def on_tick(self, env: PunchEnv, record: TickRecord) -> None: ...
-
-    def on_monitor(self, env: PunchEnv, record: MonitorRecord) -> None: ...
 
 
 @dataclass
@@ -113,8 +78,6 @@ def record_episode(
     The episode is played through :func:`hoapcom.sim.episode.run_episode`, from its start (a
     recorder sees every tick), and gives the same transitions and outcome as without recorders.
     """
-    from hoapcom.sim.episode import run_episode
-
     trace = EpisodeTrace()
     before = env.recorders
     env.recorders = (trace, *recorders)

@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from hoapcom.sim.errors import SimError
+from hoapcom.sim.records import MonitorRecord, TickRecord
 from hoapcom.sim.render import Camera, render_rgb
-from hoapcom.sim.trace import MonitorRecord, TickRecord
 
 from hoapcom.files import atomic_path
 

@@ -124,3 +124,51 @@ def test_a_long_module_says_why(module: str) -> None:
         return
     doc = ast.get_docstring(ast.parse(path.read_text())) or ""
     assert "Longer than 400 lines:" in doc, f"{module} has {n} lines and no reason at its top"
+
+
+#: where Python code of the project lives besides the packages
+SCRIPTS = ("experiments", "bench", "tools", "examples")
+
+
+def test_seed_folder_paths_are_built_by_the_run_folder_only() -> None:
+    """A run folder's seed_N paths come from hoapcom.app.run_folder (RunFolder.seed)."""
+    owner = MODULES["hoapcom.app.run_folder"]
+    files = [p for p in MODULES.values() if p != owner]
+    files += [p for d in SCRIPTS for p in (REPO / d).rglob("*.py")]
+    built = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.JoinedStr) and any(
+                isinstance(v, ast.Constant) and str(v.value).endswith("seed_") for v in node.values
+            ):
+                built.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert not built, f"seed_N paths built outside the run folder module: {built}"
+
+
+def test_no_module_imports_itself_through_others() -> None:
+    """No circle of modules (imports inside functions and TYPE_CHECKING blocks count too)."""
+    graph = {
+        m: {i for i in _imports(m, p) if i in MODULES and i != m} for m, p in MODULES.items()
+    }
+    # a package's __init__ that hands names on ties it to its modules both ways: not a circle
+    for m in graph:
+        graph[m] = {i for i in graph[m] if not m.startswith(i + ".") and not i.startswith(m + ".")}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                found.append(stack[stack.index(n) :] + [n])
+            elif n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    assert not found, f"import circles: {found}"

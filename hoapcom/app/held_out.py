@@ -29,6 +29,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from hoapcom.app import policy_plays
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.run_folder import RunFolder, finite_json, write_text_atomic
@@ -50,23 +51,19 @@ def pool_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int) -> list[R]:
 
 def _world(job: tuple[list[Path], list[str], str | None]) -> list[dict[str, Any]]:
     """One world: every seed file played in it (they share one PunchEnv)."""
-    from hoapcom.app.robustness import play_rows
-
-    return play_rows(*job)
+    return policy_plays.play_rows(*job)
 
 
 def _side(
     job: tuple[list[Path], list[str], list[tuple[float, list[str]]], str | None],
 ) -> list[dict[str, Any]]:
     """One side of a sweep, nearest the nominal first; a seed stops at its first fall."""
-    from hoapcom.app.robustness import play_rows
-
     paths, common, points, config_path = job
     alive, played = list(paths), []
     for value, overrides in points:
         if not alive:
             break
-        rows = play_rows(alive, [*common, *overrides], config_path)
+        rows = policy_plays.play_rows(alive, [*common, *overrides], config_path)
         played.append(
             {
                 "value": value,

@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from hoapcom.app.actor_critic_seed import train_actor_critic_seed
 from hoapcom.app.adapters import build_env
@@ -27,14 +27,14 @@ from hoapcom.app.config import USER_ERRORS, RunConfig
 from hoapcom.app.episodic_seed import evaluate_seed, seed_generations, training_config
 from hoapcom.app.events import BaselinePlayed, Report
 from hoapcom.app.rollouts import RolloutExecutor, play
-from hoapcom.app.run_folder import checkpoint_path, finite_json, write_json_atomic
+from hoapcom.app.run_folder import RunFolder, checkpoint_path, finite_json, write_json_atomic
 from hoapcom.app.seed_loop import Batches
 from hoapcom.learn import CheckpointError, DivergenceError
 
-if TYPE_CHECKING:
-    from hoapcom.app.backends import Backend
-
 EnvFactory = Callable[[RunConfig], Any]
+#: a backend's executor for an episodic run's plays: (config, workers, env_factory) -> executor
+#: (:meth:`hoapcom.app.backends.Backend.executor`)
+ExecutorFactory = Callable[[RunConfig, int, "EnvFactory | None"], RolloutExecutor]
 
 
 @dataclass
@@ -63,7 +63,9 @@ class Job:
 
     @property
     def key(self) -> str:
-        return "baseline" if self.kind == "baseline" else f"seed_{self.seed}"
+        if self.kind == "baseline":
+            return "baseline"
+        return RunFolder(Path(self.out)).seed(int(self.seed)).path.name  # type: ignore[arg-type]
 
     def make_env(self, config: RunConfig) -> Any:
         return self.env_factory(config) if self.env_factory is not None else build_env(config)
@@ -242,11 +244,12 @@ def run_episodic(
     report: Report,
     env_factory: EnvFactory | None,
     on_generation: Callable[[int, int], None] | None,
-    backend: Backend,
+    make_executor: ExecutorFactory,
     seeds_at_once: int | None = None,
 ) -> list[SeedFailure]:
-    """An episodic learner's run: the baseline, then every seed's generations on one executor,
-    then each seed's evaluation.
+    """An episodic learner's run: the baseline, then every seed's generations on one executor
+    (``make_executor``'s, a backend's :meth:`~hoapcom.app.backends.Backend.executor`), then
+    each seed's evaluation.
 
     ``seeds_at_once`` seeds train together (None: all of them; 1: the seeds in turn): each
     has its current generation's batch in flight, and the executor's workers take the plays
@@ -258,7 +261,7 @@ def run_episodic(
     if not seeds:
         return failures
     # the candidates' rules (a tilt-constrained run plays them without the heel rule)
-    executor = backend.executor(training_config(config), workers, env_factory)
+    executor = make_executor(training_config(config), workers, env_factory)
     try:
         trained = _train_seeds(seeds, config, executor, report, on_generation, seeds_at_once)
         failures += [f for f in trained.values() if f is not None]

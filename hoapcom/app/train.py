@@ -367,7 +367,7 @@ def run_training(
                     bar.handle,
                     env_factory,
                     on_episode,
-                    where,
+                    where.executor,
                     seeds_at_once,
                 )
             else:

@@ -12,7 +12,7 @@ import pytest
 from hoapcom.sim.errors import SimConfigError
 from hoapcom.sim.uncertainty import PARAMETERS
 
-from hoapcom.app import held_out, robustness
+from hoapcom.app import held_out, policy_plays
 from hoapcom.app.robustness import main
 
 from ..conftest import REPO
@@ -85,7 +85,7 @@ def test_a_sweep_stops_each_seed_at_its_first_fall(run: Path, monkeypatch) -> No
         seeds = [int(p.parent.name[5:]) for p in paths]
         return [{"seed": s, "stands": kp >= (270.0, 250.0)[s], "momentum": kp} for s in seeds]
 
-    monkeypatch.setattr(robustness, "play_rows", fake)
+    monkeypatch.setattr(policy_plays, "play_rows", fake)
     paths = [run / "seed_0" / "checkpoint.npz", run / "seed_1" / "checkpoint.npz"]
     out = held_out.play_sweep(run, paths, [], 4, parameters=["servo_stiffness"], workers=1)
     low = out["parameters"]["servo_stiffness"]["low"]
@@ -119,7 +119,7 @@ def test_seeds_sharing_one_world_play_as_each_alone(run: Path) -> None:
     """play_rows builds one PunchEnv for the seeds of a run: each play equals a fresh one."""
     paths = [run / "seed_0" / "checkpoint.npz", run / "seed_1" / "checkpoint.npz"]
     overrides = [o for o in SHORT if "=" in o] + ["task.recovery_time=0.2"]
-    together = robustness.play_rows(paths, overrides)
-    alone = [robustness.play_row(p, overrides) for p in paths]
+    together = policy_plays.play_rows(paths, overrides)
+    alone = [policy_plays.play_row(p, overrides) for p in paths]
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rows]  # noqa: E731
     assert strip(together) == strip(alone) and together[0]["momentum"] != together[1]["momentum"]
