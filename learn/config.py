@@ -16,9 +16,11 @@ from hoapcom.learn.errors import LearnConfigError
 
 from hoapcom.configs import Config, document, setting
 
-#: learner.kind: the paper's actor-critic, or an episodic learner (hoapcom.learn.episodic)
-LEARNER_KINDS = ("actor_critic", "pgpe", "cmaes")
+#: learner.kind: the paper's actor-critic, an episodic learner (hoapcom.learn.episodic), or a
+#: deep-RL baseline of Stable-Baselines3 (trained by the application, hoapcom.app.sb3_seed)
+LEARNER_KINDS = ("actor_critic", "pgpe", "cmaes", "ppo", "sac")
 EPISODIC_KINDS = ("pgpe", "cmaes")
+RL_KINDS = ("ppo", "sac")
 COVARIANCES = ("auto", "full", "diagonal")  # hoapcom.learn.cmaes
 SHAPINGS = ("ranks", "baseline")  # hoapcom.learn.pgpe
 
@@ -115,7 +117,8 @@ class LearnerConfig(Config):
         "actor_critic",
         choices=LEARNER_KINDS,
         doc="actor_critic: the paper's per-step actor-critic; pgpe or cmaes: episodic search "
-        "over the weights of the deterministic policy, each candidate one episode",
+        "over the weights of the deterministic policy, each candidate one episode; ppo or sac: "
+        'Stable-Baselines3\'s (pip install "hoapcom[rl]"), an MLP on the normalised state',
     )
     population: int = setting(
         16,
@@ -171,8 +174,50 @@ class LearnerConfig(Config):
         doc="pgpe: ranks (centred ranks) or baseline (Sehnke et al.'s reward normalisation)",
     )
 
+    # --- the deep-RL baselines (Stable-Baselines3; docs/learning.md) ---
+    rl_learning_rate: float = setting(
+        3e-4, gt=0.0, doc="ppo and sac: Adam's step (SB3's default for both)"
+    )
+    rl_n_steps: int = setting(
+        2048,
+        ge=8,
+        doc="ppo: environment steps per rollout (SB3's default; about 25 episodes of 80 "
+        "steps); a checkpoint after every rollout",
+    )
+    rl_batch_size: int = setting(
+        0, ge=0, doc="ppo and sac: minibatch; 0 = SB3's default (ppo 64, sac 256)"
+    )
+    rl_learning_starts: int = setting(
+        100, ge=0, doc="sac: uniform random steps before learning starts (SB3's default)"
+    )
+    rl_chunk_steps: int = setting(
+        2048,
+        ge=1,
+        doc="sac: environment steps between checkpoints (ppo: one rollout, rl_n_steps)",
+    )
+    rl_log_std_init: float = setting(
+        0.0,
+        ge=-20.0,
+        le=2.0,
+        doc="ppo: initial log std of the Gaussian in normalised action units (SB3's default "
+        "0: a 0.3 m/s spread; the ppo preset's -2.7 is 0.02 m/s, the paper's exploration std)",
+    )
+    rl_net_arch: tuple[int, ...] = setting(
+        (),
+        ge=1,
+        doc="ppo and sac: hidden layers of the policy and value nets; [] = SB3's default "
+        "(ppo 64 x 64, sac 256 x 256)",
+    )
+
     def _validate(self) -> None:
         """The rules between fields."""
+        if self.kind in RL_KINDS and self.action_low != -self.action_high:
+            self._fail(
+                "action_low",
+                self.action_low,
+                f"-action_high = {-self.action_high} for learner.kind = {self.kind!r} (the "
+                "normalised action box [-1, 1] is symmetric)",
+            )
         if self.tilt_constraint_deg > 0.0 and self.kind != "cmaes":
             self._fail(
                 "tilt_constraint_deg",
@@ -224,6 +269,11 @@ class LearnerConfig(Config):
     def restart_generation(self) -> int:
         """The generation before which CMA-ES restarts (0: no restart)."""
         return -(-self.restart_episodes // self.population) if self.restart_episodes else 0
+
+    @property
+    def rl(self) -> bool:
+        """True for Stable-Baselines3's ppo and sac."""
+        return self.kind in RL_KINDS
 
     @property
     def episodic(self) -> bool:

@@ -147,9 +147,7 @@ def test_seed_folder_paths_are_built_by_the_run_folder_only() -> None:
 
 def test_no_module_imports_itself_through_others() -> None:
     """No circle of modules (imports inside functions and TYPE_CHECKING blocks count too)."""
-    graph = {
-        m: {i for i in _imports(m, p) if i in MODULES and i != m} for m, p in MODULES.items()
-    }
+    graph = {m: {i for i in _imports(m, p) if i in MODULES and i != m} for m, p in MODULES.items()}
     # a package's __init__ that hands names on ties it to its modules both ways: not a circle
     for m in graph:
         graph[m] = {i for i in graph[m] if not m.startswith(i + ".") and not i.startswith(m + ".")}

@@ -12,7 +12,6 @@ the final policy into ``seed_N/final_eval.json`` and hands the seed to the run's
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Generator
 from pathlib import Path
@@ -24,18 +23,10 @@ from hoapcom.app.adapters import ExploringPolicy, LearnedPolicy, make_scaler
 from hoapcom.app.checkpoints import read_init_source
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import EpisodeDone, Report
+from hoapcom.app.in_process_seed import train_in_process
 from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import EVAL_COLUMNS, eval_row, finite_json, metrics_row
-from hoapcom.app.seed_loop import (
-    SeedState,
-    Step,
-    consume,
-    finish_seed,
-    load_seed_state,
-    run_seed,
-    seed_folder,
-    write_final_eval,
-)
+from hoapcom.app.seed_loop import SeedState, Step
 from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import ActorCritic, CheckpointError, DivergenceError
 
@@ -134,7 +125,9 @@ class ActorCriticStrategy:
             rows=[row],
             evals=evals,
             wall=dt,
-            event=EpisodeDone(seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])),
+            events=[
+                EpisodeDone(seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5]))
+            ],
             index=idx,
             eval_learners=kept,
         )
@@ -162,40 +155,15 @@ def train_actor_critic_seed(
     :class:`~hoapcom.app.events.EpisodeDone`. ``parent_pid``: stop (the checkpoint is on disk) when
     that process is gone. ``on_episode(seed, episode)`` is called after each episode (tests).
     """
-    strategy = ActorCriticStrategy(config, seed, make_env)
-    orphaned = None if parent_pid is None else (lambda: os.getppid() != parent_pid)
-    try:
-        consume(
-            run_seed(
-                out,
-                config,
-                seed,
-                strategy,
-                report,
-                learner_type=ActorCritic,
-                live_evals=bool(config.eval_every),
-                stop=orphaned,
-                on_step=on_episode,
-            )
-        )
-        if orphaned is not None and orphaned():
-            return  # the parent died (kill -9): stop, the checkpoint is on disk
-        with seed_folder(out, seed):
-            st = load_seed_state(out, config, seed, strategy, ActorCritic)
-            if not strategy.done(st):
-                return
-            if seed_done(out, config, seed, st.episodes) if evaluate else not strategy.steps:
-                return  # evaluated before (without evaluate: nothing new to hand on)
-            finish_seed(
-                out,
-                config,
-                seed,
-                st,
-                strategy.play_deterministic,
-                final=lambda: write_final_eval(
-                    out, config, seed, st.episodes, strategy.play_deterministic(st.learner)
-                ),
-                evaluate=evaluate,
-            )
-    finally:
-        strategy.close()
+    train_in_process(
+        out,
+        config,
+        seed,
+        ActorCriticStrategy(config, seed, make_env),
+        report,
+        learner_type=ActorCritic,
+        final_policy=lambda st: st.learner,
+        evaluate=evaluate,
+        parent_pid=parent_pid,
+        on_step=on_episode,
+    )

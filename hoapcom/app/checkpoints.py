@@ -62,6 +62,10 @@ class SeedCheckpoint:
         """The learner with its saved parameters and generator (of its ``learner.kind``)."""
         if self.config.learner.episodic:
             return episodic_learner_from_state(self.config.learner, self.learner_state)
+        if self.config.learner.rl:
+            from hoapcom.app.sb3_env import Sb3Learner
+
+            return Sb3Learner.from_state_dict(self.learner_state)  # type: ignore[return-value]
         return ActorCritic.from_state_dict(self.learner_state)
 
     def policy(self) -> ActorCritic | DeterministicPolicy:
@@ -70,6 +74,10 @@ class SeedCheckpoint:
         The actor-critic itself (its ``mean_action``), or an episodic learner's mean (or the
         selected play's weights in best.npz) as a :class:`hoapcom.learn.DeterministicPolicy`.
         """
+        if self.config.learner.rl:  # a Stable-Baselines3 model (the [rl] extra)
+            from hoapcom.app.sb3_env import policy_from_state
+
+            return policy_from_state(self.config, self.learner_state)  # type: ignore[return-value]
         if not self.config.learner.episodic:
             return ActorCritic.from_state_dict(self.learner_state)
         theta = np.asarray(self.learner_state.get("theta"))

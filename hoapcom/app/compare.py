@@ -33,6 +33,7 @@ from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
 from hoapcom.errors import HoapcomError
+from hoapcom.learn.config import EPISODIC_KINDS
 
 
 class CompareError(HoapcomError):
@@ -84,8 +85,12 @@ def run_row(run: Path) -> dict[str, Any]:
     return {
         "run": str(run),
         "learner": kind,
-        "basis": f"{learner.n_basis_x} x {learner.n_basis_t}"
-        + (f", cut at {learner.t_support:g} widths" if learner.t_support else ""),
+        "basis": (
+            f"MLP {' x '.join(map(str, learner.rl_net_arch)) or 'default'}"
+            if learner.rl
+            else f"{learner.n_basis_x} x {learner.n_basis_t}"
+            + (f", cut at {learner.t_support:g} widths" if learner.t_support else "")
+        ),
         "population": learner.population if learner.episodic else None,
         "rule": {
             "recovery_time": cfg.task.recovery_time,
@@ -259,7 +264,8 @@ def plot_curves(
 ) -> list[Path]:
     """One panel per run: the deterministic policy's momentum against training episodes.
 
-    Episodic learners: the mean policy, played every generation. The actor-critic: the moving
+    Episodic learners: the mean policy, played every generation. The actor-critic (and the
+    Stable-Baselines3 baselines): the moving
     average of its training episodes (the paper's Fig. 4 curve; ``window``, default the run's
     ``moving_average_window``, as :func:`~hoapcom.app.plotting.plot_window` adapts it to the
     run's length), with its deterministic evaluations as markers where the run kept some.
@@ -276,7 +282,7 @@ def plot_curves(
         what = "mean policy, every generation"
         for i, s in enumerate(row["seeds"]):
             ev = _evals(run, s)
-            if row["learner"] == "actor_critic":
+            if row["learner"] not in EPISODIC_KINDS:  # the actor-critic, PPO, SAC
                 m = RunFolder(run).seed_metrics(s)
                 mom = np.array([math.nan if r["momentum"] is None else r["momentum"] for r in m])
                 w = window if window is not None else _config(run).moving_average_window

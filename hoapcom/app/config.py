@@ -108,13 +108,14 @@ class RunConfig(Config):
     )
     checkpoint_every: int = setting(
         50, ge=1, doc="actor-critic: episodes between checkpoints (an episodic learner: every "
-        "generation)",
+        "generation; ppo and sac: every chunk of learner.rl_n_steps or rl_chunk_steps)",
     )  # fmt: skip
     eval_every: int = setting(
         0,
         ge=0,
         doc="actor-critic: every N episodes also play the deterministic policy (evals.csv, "
-        "best.npz); 0 = off. An episodic learner plays its mean every generation",
+        "best.npz); 0 = off. An episodic learner plays its mean every generation; ppo and "
+        "sac: at the end of the first chunk past each multiple of N, and of the last",
     )
     average_tail: float = setting(
         0.5,
@@ -192,6 +193,12 @@ class RunConfig(Config):
                 f"uncertainty.worlds = {self.uncertainty.worlds} needs an episodic learner "
                 f"(learner.kind = cmaes or pgpe), not {self.learner.kind!r}; set it to 0",
                 field="uncertainty.worlds",
+            )
+        if self.learner.rl and self.init_from:
+            raise RunConfigError(
+                f"init_from = {self.init_from!r} with learner.kind = {self.learner.kind!r}: a "
+                'Stable-Baselines3 baseline learns from zero; set init_from to ""',
+                field="init_from",
             )
         if self.uncertainty.worlds and self.learner.tilt_constraint_deg:
             raise RunConfigError(
@@ -321,6 +328,17 @@ class RunConfig(Config):
                 f"{list(self.seeds)}; {c.kind}{extra}, initial sigma "
                 f"{c.sigma}, {basis}; episode {self.task.episode_length} s"
                 + (f"; {', '.join(rule)}" if rule else "")
+            )
+        if c.rl:
+            chunk = (
+                f"rollouts of {c.rl_n_steps} steps"
+                if c.kind == "ppo"
+                else f"{c.rl_chunk_steps} steps a chunk"
+            )
+            return (
+                f"{self.episodes} episodes x seeds {list(self.seeds)}; Stable-Baselines3 "
+                f"{c.kind.upper()}, MLP {list(c.rl_net_arch) or 'default'}, learning rate "
+                f"{c.rl_learning_rate:g}, {chunk}; episode {self.task.episode_length} s"
             )
         return (
             f"{self.episodes} episodes x seeds {list(self.seeds)}; "

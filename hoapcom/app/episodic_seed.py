@@ -222,14 +222,16 @@ class EpisodicStrategy:
             ],
             evals=[new_eval],
             wall=sum(p.wall_seconds for p in played) / max(1, self.workers),
-            event=GenerationDone(
-                seed=seed,
-                generation=learner.generation,
-                episodes=learner.episodes,
-                population=learner.population,
-                mean_outcome=mean.outcome,
-                falls=falls,
-            ),
+            events=[
+                GenerationDone(
+                    seed=seed,
+                    generation=learner.generation,
+                    episodes=learner.episodes,
+                    population=learner.population,
+                    mean_outcome=mean.outcome,
+                    falls=falls,
+                )
+            ],
             index=learner.generation,
             plays=known,
         )

@@ -229,7 +229,7 @@ def evaluate(
     )
     summary = finite_json(summary)
     write_json_atomic(out / "summary.json", summary)
-    if learner is not None:
+    if learner is not None and hasattr(learner, "theta"):  # a basis policy (not an SB3 model)
         try:
             from hoapcom.app.figures import plot_policy_map
 

@@ -39,6 +39,7 @@ from hoapcom.app.plotting import (
     save_figure,
 )
 from hoapcom.app.run_folder import RunFolder
+from hoapcom.learn.config import EPISODIC_KINDS, RL_KINDS
 
 __all__ = [
     "make_run_figures",
@@ -304,7 +305,8 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
             d = sf.final_eval()
             if d["outcome"].get("momentum") is not None:
                 learned[int(d["seed"])] = float(d["outcome"]["momentum"])
-    episodic = cfg.get("learner", {}).get("kind", "actor_critic") != "actor_critic"
+    kind = cfg.get("learner", {}).get("kind", "actor_critic")
+    episodic = kind in EPISODIC_KINDS  # its mean's plays; the others: their training episodes
     evals = [r for sf in seeds for r in sf.evals()]
     if episodic and evals:
         written += _both(
@@ -332,7 +334,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
 
     for sf in seeds:
         ck = sf.checkpoint
-        if not ck.is_file():
+        if not ck.is_file() or kind in RL_KINDS:  # a policy map of the basis' weights only
             continue
         payload = load_checkpoint(ck)
         seed = int(payload["seed"])

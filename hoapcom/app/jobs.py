@@ -103,6 +103,19 @@ def run_job(job: Job, report: Report) -> SeedFailure | None:
 
     def work() -> None:
         config = RunConfig.from_dict(job.config, where="run config")
+        if config.learner.rl:  # Stable-Baselines3's PPO or SAC (the [rl] extra)
+            from hoapcom.app.sb3_seed import train_sb3_seed
+
+            train_sb3_seed(
+                Path(job.out),
+                config,
+                int(job.seed),  # type: ignore[arg-type]
+                report,
+                evaluate=job.evaluate,
+                parent_pid=job.parent_pid,
+                on_episode=job.on_episode,
+            )
+            return
         train_actor_critic_seed(
             Path(job.out),
             config,

@@ -117,7 +117,7 @@ class Step:
     rows: list[list[Any]]  # new metrics.csv rows
     evals: list[list[Any]]  # new evals.csv rows
     wall: float  # its share of the training wall time [s]
-    event: ProgressEvent  # reported after the step's checkpoint
+    events: list[ProgressEvent]  # reported after the step's checkpoint
     index: int  # the episode's index (actor-critic) or the generation count (episodic)
     plays: list[PlayedPolicy] = field(default_factory=list)  # plays of known weights
     eval_learners: list[dict[str, Any] | None] = field(default_factory=list)  # per eval row
@@ -263,7 +263,8 @@ def run_seed(
                 _save(out, config, seed, st, kept)
             _append(own.metrics_csv, step.rows)
             _append(own.evals_csv, step.evals)
-            report(step.event)
+            for event in step.events:
+                report(event)
             if on_step is not None:
                 on_step(seed, step.index)
 

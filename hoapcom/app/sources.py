@@ -161,6 +161,10 @@ PRESETS = {
     "default's plays)",
     "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
     "seeds, the paper's episode rule)",
+    "ppo": "Stable-Baselines3's PPO from zero on the default's task and rule, 3000 episodes x "
+    "3 seeds (needs the [rl] extra)",
+    "sac": "Stable-Baselines3's SAC from zero on the default's task and rule, 3000 episodes x "
+    "3 seeds (needs the [rl] extra)",
 }
 DEFAULT_PRESET = "cmaes"
 

@@ -66,7 +66,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from hoapcom.app import actor_critic_seed, episodic_seed
+from hoapcom.app import actor_critic_seed, episodic_seed, rl_extra
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.backends import Backend, backend_named
 from hoapcom.app.checkpoints import (
@@ -324,6 +324,8 @@ def run_training(
     with flock(out / ".lock", f"run folder {out}"):
         try:
             config = _prepare_folder(out, config, resume, resume_overrides)
+            if config.learner.rl:  # the [rl] extra, before anything is written
+                rl_extra.require()
             status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
             if config.init_from:  # fail now, not in a worker after the others started
                 for s in config.seeds:

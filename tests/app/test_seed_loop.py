@@ -149,7 +149,7 @@ def test_the_best_play_record_keeps_the_first_largest_standing_momentum() -> Non
         PlayedPolicy(np.array([5.0]), _row(0.07), "candidate"),  # the best
         PlayedPolicy(np.array([6.0]), _row(0.07), "mean"),  # a tie: the earlier stays
     ]
-    step = Step(rows=[], evals=[], wall=0.0, event=SeedStarted(0, 0), index=1, plays=offers)
+    step = Step(rows=[], evals=[], wall=0.0, events=[], index=1, plays=offers)
     rec.on_step(step)
     state = rec.state()
     assert state is not None and state["theta"].tolist() == [5.0] and state["what"] == "candidate"

@@ -279,7 +279,7 @@ def test_episodes_round_up_to_whole_generations() -> None:
         ("learner.population=1", "learner.population"),
         ("learner.sigma=0.0", "learner.sigma"),
         ("learner.sigma=nan", "learner.sigma"),
-        ("learner.kind='ppo'", "learner.kind"),
+        ("learner.kind='dqn'", "learner.kind"),
         ("run.eval_every=10", "run.eval_every"),
     ],
 )

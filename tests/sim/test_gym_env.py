@@ -172,6 +172,50 @@ def test_async_vector_envs_step_as_single_envs_bit_for_bit() -> None:
     assert vec[-1][2].all() and not vec[-2][2].any()  # both end at 1.6 s, on the 22nd step
 
 
+def _make_short_env() -> PunchGymEnv:
+    """A sub-env factory for SB3's SubprocVecEnv (module level: picklable)."""
+    return PunchGymEnv(
+        TaskConfig(episode_length=1.6, punch_start=1.0, reward_time_offset=0.5),
+        normalize_actions=True,
+    )
+
+
+def test_sb3_subproc_vector_envs_step_as_single_envs_bit_for_bit() -> None:
+    """Stable-Baselines3's SubprocVecEnv (the [rl] extra): two sub-env processes, each with its
+    own PyBullet client, stepped together over an episode (SB3 resets a finished sub-env by
+    itself), give what two single envs give."""
+    vec_env = pytest.importorskip(
+        "stable_baselines3.common.vec_env", reason='needs the [rl] extra: pip install "hoapcom[rl]"'
+    )
+    actions = np.random.default_rng(1).uniform(-1.0, 1.0, size=(22, 2, 1)).astype(np.float32)
+    venv = vec_env.SubprocVecEnv([_make_short_env, _make_short_env], start_method="spawn")
+    try:
+        venv.seed(7)
+        rows = [venv.reset().copy()]
+        rewards, dones = [], []
+        for a in actions:
+            o, r, d, infos = venv.step(a)
+            rows.append(np.stack([i["terminal_observation"] if di else oi
+                                  for oi, di, i in zip(o, d, infos, strict=True)]))  # fmt: skip
+            rewards.append(r.copy())
+            dones.append(d.copy())
+    finally:
+        venv.close()
+    for i in range(2):
+        e = _make_short_env()
+        try:
+            o, _ = e.reset(seed=7 + i)
+            assert np.array_equal(rows[0][i], o)
+            for k, a in enumerate(actions):
+                o, r, term, _, _ = e.step(a[i])
+                assert np.array_equal(rows[k + 1][i], o) and rewards[k][i] == r, (i, k)
+                assert dones[k][i] == term
+                if term:
+                    break
+        finally:
+            e.close()
+
+
 def test_random_actions_end_episodes_and_never_raise() -> None:
     """A random policy (what an RL user starts with): a balance QP the actions make infeasible
     ends the episode as a fall, with the fall penalty, instead of an exception."""

@@ -59,8 +59,9 @@ def averaged_eval_path(out: Path, seed: int) -> Path:
 
 
 def tail_applies(config: RunConfig) -> bool:
-    """Whether the run keeps a tail-averaged policy (evaluations kept and a tail to average)."""
-    return config.eval_every > 0 and config.average_tail > 0.0
+    """Whether the run keeps a tail-averaged policy (evaluations kept and a tail to average;
+    the actor-critic's weights: not a Stable-Baselines3 model's)."""
+    return config.eval_every > 0 and config.average_tail > 0.0 and not config.learner.rl
 
 
 def tail_states(

@@ -184,7 +184,7 @@ class BestPolicy(Selection):
     plays = False
 
     def applies(self, config: RunConfig) -> bool:
-        return config.eval_every > 0 or config.learner.episodic
+        return not config.learner.rl and (config.eval_every > 0 or config.learner.episodic)
 
     def done(self, out: Path, config: RunConfig, seed: int, episode: int) -> bool:
         d = read_best_eval(out, seed)
