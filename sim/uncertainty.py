@@ -130,6 +130,13 @@ class UncertaintyConfig(Config):
         doc="a candidate's score over its K worlds: the mean return, the worst, or the mean of "
         "the worst cvar_fraction of them",
     )
+    training_draw: str = setting(
+        "uniform",
+        choices=("uniform", "corners"),
+        doc="how the K training worlds are drawn: uniform (as the held-out test set, whatever "
+        "this says), or corners: every parameter at its low or its high edge, each with "
+        "probability 1/2 (the hardest worlds of the box)",
+    )
     cvar_fraction: float = setting(
         0.25, gt=0.0, le=1.0, doc="cvar: the share of the K worlds averaged (ceil(share K))"
     )
@@ -164,12 +171,15 @@ class UncertaintyConfig(Config):
             for name, (kind, field) in PARAMETERS.items()
         }
 
-    def sample(self, rng: np.random.Generator) -> dict[str, float]:
-        """One point, every parameter drawn in the order of :data:`PARAMETERS`."""
+    def sample(self, rng: np.random.Generator, corners: bool = False) -> dict[str, float]:
+        """One point, every parameter drawn in the order of :data:`PARAMETERS`; ``corners``:
+        each parameter at its low or its high edge, with probability 1/2."""
         point = {}
         for name, (kind, _) in PARAMETERS.items():
             lo, hi = self.bounds(name)
-            if kind == "factor":
+            if corners:
+                point[name] = hi if int(rng.integers(2)) else lo
+            elif kind == "factor":
                 point[name] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
             else:
                 point[name] = float(rng.uniform(lo, hi))
@@ -219,14 +229,19 @@ def apply_point(world: WorldConfig, point: Mapping[str, float]) -> WorldConfig:
 
 
 def draw_worlds(
-    world: WorldConfig, config: UncertaintyConfig, n: int, rng: np.random.Generator
+    world: WorldConfig,
+    config: UncertaintyConfig,
+    n: int,
+    rng: np.random.Generator,
+    corners: bool = False,
 ) -> list[WorldDraw]:
-    """``n`` worlds drawn from the ranges, in order (the same generator state, the same list)."""
+    """``n`` worlds drawn from the ranges, in order (the same generator state, the same list);
+    ``corners``: at the corners of the ranges' box (:meth:`UncertaintyConfig.sample`)."""
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise SimConfigError(f"worlds: {n!r}; give a whole number >= 1", field="worlds", value=n)
     out = []
     for i in range(n):
-        point = config.sample(rng)
+        point = config.sample(rng, corners)
         out.append(WorldDraw(i, point, apply_point(world, point)))
     return out
 

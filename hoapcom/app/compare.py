@@ -99,6 +99,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "seeds": seeds,
         "worlds": cfg.uncertainty.worlds,  # 0: scored in the nominal world alone
         "aggregate": cfg.uncertainty.aggregate if cfg.uncertainty.worlds else None,
+        "training_draw": cfg.uncertainty.training_draw if cfg.uncertainty.worlds else None,
         "worlds_from_episode": cfg.uncertainty.from_episodes if cfg.uncertainty.worlds else None,
         "episodes_per_seed": episodes,
         "baseline_momentum": base,
@@ -201,7 +202,8 @@ def _kind(row: dict[str, Any]) -> str:
     """The learner, and its objective when that is not the nominal world alone."""
     kind = str(row["learner"])
     if row.get("worlds"):
-        kind += f" on {row['worlds']} drawn worlds ({row['aggregate']})"
+        corner = " corner" if row.get("training_draw") == "corners" else ""
+        kind += f" on {row['worlds']} drawn{corner} worlds ({row['aggregate']})"
         if row.get("worlds_from_episode"):
             kind += f" from episode {row['worlds_from_episode']}"
     return kind

@@ -313,8 +313,9 @@ class RunConfig(Config):
                 )
             u = self.uncertainty
             if u.worlds:
+                corner = " corner" if u.training_draw == "corners" else ""
                 rule.append(
-                    f"each candidate on {u.worlds} drawn worlds ({u.aggregate}"
+                    f"each candidate on {u.worlds} drawn{corner} worlds ({u.aggregate}"
                     + (f" of the worst {u.cvar_fraction:g}" if u.aggregate == "cvar" else "")
                     + (f") from episode {u.from_episodes}" if u.from_episodes else ")")
                 )

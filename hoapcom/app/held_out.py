@@ -31,9 +31,16 @@ import numpy as np
 
 from hoapcom.app import policy_plays
 from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.config import RunConfig
 from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.run_folder import RunFolder, finite_json, write_text_atomic
-from hoapcom.sim.uncertainty import PARAMETERS, TEST_SEED, draw_worlds, held_out_generator
+from hoapcom.sim.uncertainty import (
+    PARAMETERS,
+    TEST_SEED,
+    WorldDraw,
+    draw_worlds,
+    held_out_generator,
+)
 from hoapcom.sim.uncertainty import sweep_points as _sweep_points
 
 Log = Callable[[str], None] | None
@@ -89,6 +96,12 @@ def _hold_momentum(run: Path) -> float | None:
     return float(json.loads(path.read_text())["outcome"]["momentum"])
 
 
+def held_out_worlds(base: RunConfig, n: int, seed: int = TEST_SEED) -> list[WorldDraw]:
+    """The test set: ``n`` worlds drawn uniformly from the run's ranges on the test stream
+    (whatever ``uncertainty.training_draw`` a robust run trained with)."""
+    return draw_worlds(base.world, base.uncertainty, n, held_out_generator(seed))
+
+
 def play_test_worlds(
     run: Path,
     paths: list[Path],
@@ -104,7 +117,7 @@ def play_test_worlds(
     """Play every seed's policy on ``n`` held-out worlds; writes ``RUN/robustness/held_out/``."""
     extra = list(extra or [])
     base = _base(paths, rule, extra, config_path)
-    draws = draw_worlds(base.world, base.uncertainty, n, held_out_generator(seed))
+    draws = held_out_worlds(base, n, seed)
     jobs = [(paths, [*rule, *extra, *d.overrides()], config_path) for d in draws]
     by_world = [r for rows in pool_map(_world, jobs, workers) for r in rows]
     for i, row in enumerate(by_world):

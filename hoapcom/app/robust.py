@@ -57,7 +57,13 @@ def active(config: RunConfig, episodes_done: int) -> bool:
 def generation_worlds(config: RunConfig, seed: int, generation: int) -> list[WorldDraw]:
     """The K worlds of one generation of one seed (the same on every call)."""
     u = config.uncertainty
-    return draw_worlds(config.world, u, u.worlds, training_generator(seed, generation))
+    return draw_worlds(
+        config.world,
+        u,
+        u.worlds,
+        training_generator(seed, generation),
+        corners=u.training_draw == "corners",
+    )
 
 
 def entries(candidates: list[np.ndarray], draws: list[WorldDraw]) -> list[InWorld]:

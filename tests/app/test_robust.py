@@ -131,6 +131,22 @@ def test_a_generations_worlds_come_from_the_seed_and_the_generation_alone() -> N
     assert first != held_out_generator(0).uniform()  # the test set's stream is another
 
 
+def test_corner_training_worlds_leave_the_held_out_set_uniform() -> None:
+    """``training_draw = corners``: a generation's worlds sit on the edges of the ranges; the
+    held-out test set of the same run is drawn as always."""
+    from hoapcom.app import held_out
+
+    c = _config("uncertainty.training_draw='corners'")
+    for d in robust.generation_worlds(c, 0, 1):
+        for name in PARAMETERS:
+            assert d.point[name] in c.uncertainty.bounds(name), name
+    assert "corner worlds" in c.describe()
+    test_set = [d.point for d in held_out.held_out_worlds(c, 20)]
+    assert test_set == [d.point for d in held_out.held_out_worlds(_config(), 20)]
+    edges = c.uncertainty.bounds("servo_stiffness")
+    assert any(d["servo_stiffness"] not in edges for d in test_set)
+
+
 def test_every_candidate_meets_the_same_worlds_and_is_told_their_aggregate(run1: Path) -> None:
     for s in SEEDS:
         worlds = _rows(run1 / f"seed_{s}" / "worlds.csv")
@@ -230,7 +246,11 @@ def test_what_it_cannot_do_is_refused_at_load(override: list[str], match: str) -
 def test_a_resume_that_changes_the_worlds_or_their_ranges_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "r"
     _run(_config("run.seeds=[0]").replace(episodes=POP), out)
-    for change in ({"worlds": K + 1}, {"floor_friction": (0.5, 1.2)}):
+    for change in (
+        {"worlds": K + 1},
+        {"floor_friction": (0.5, 1.2)},
+        {"training_draw": "corners"},
+    ):
         with pytest.raises(RunConfigError, match="uncertainty"):
             _run(
                 _config("run.seeds=[0]"),

@@ -49,6 +49,21 @@ def test_every_draw_lies_in_its_ranges_and_factors_are_log_uniform() -> None:
     assert np.mean(gap < 0.00075) == pytest.approx(0.5, abs=0.04)
 
 
+def test_corner_draws_sit_on_the_edges_each_with_probability_one_half() -> None:
+    draws = draw_worlds(WORLD, RANGES, 400, np.random.default_rng(3), corners=True)
+    for name in PARAMETERS:
+        lo, hi = RANGES.bounds(name)
+        v = np.array([d.point[name] for d in draws])
+        assert set(v.tolist()) == {lo, hi}, name
+        assert np.mean(v == hi) == pytest.approx(0.5, abs=0.08), name
+    again = draw_worlds(WORLD, RANGES, 400, np.random.default_rng(3), corners=True)
+    assert [d.world for d in draws] == [d.world for d in again]
+    # a fixed parameter stays fixed
+    fixed = RANGES.replace(ball_gap=(0.001, 0.001))
+    (d,) = draw_worlds(WORLD, fixed, 1, np.random.default_rng(0), corners=True)
+    assert d.point["ball_gap"] == 0.001
+
+
 def test_a_point_sets_the_world_and_the_floor_keeps_its_damping_ratio() -> None:
     point = {
         "servo_stiffness": 0.8,
