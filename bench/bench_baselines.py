@@ -6,9 +6,12 @@ folder, without the evaluations, on the ``ppo`` and ``sac`` presets' task and wo
 episodes, fixed links merged): PPO (one rollout of 2048 steps is about 26 episodes), SAC (one
 gradient step per environment step after its first 100), and the actor-critic on the same task
 and world as the yardstick (an online learner whose every episode is also played from t = 0).
-Reported per case: the episodes' mean wall time from ``metrics.csv`` (the learner's updates
-included: PPO's happen at the rollout's end, so they fall into the episode under way then),
-the CPU time of the whole call, and the 3000-episode, 3-seed run on 2 workers they project to.
+Reported per case: the episodes' mean wall time from ``metrics.csv`` (PPO's update at the end
+of a rollout falls outside every episode's row; SAC's gradient steps and the actor-critic's
+updates are inside),
+the CPU time of the whole call, and the 3000-episode, 3-seed run on 2 workers it projects to
+(a seed a worker: two rounds; from the first episodes, so for SAC, whose first episodes fall
+at once, a floor rather than an estimate).
 The cases run one after the other, so their ratios come from one run; the load average is
 recorded because other work on the machine slows every case.
 """
@@ -58,7 +61,8 @@ def _case(name: str, preset: str, extra: list[str], episodes: int) -> dict:
         "elapsed_s": elapsed,
         "cpu_s": cpu,
         "cpu_per_episode_s": cpu / n,
-        "projected_run_h": RUN_EPISODES * RUN_SEEDS * (cpu / n) / WORKERS / 3600.0,
+        # one seed a worker: 3 seeds on 2 workers take two rounds
+        "projected_run_h": -(-RUN_SEEDS // WORKERS) * RUN_EPISODES * (cpu / n) / 3600.0,
         "load_average_start": load0,
         "load_average_end": os.getloadavg()[0],
     }

@@ -181,7 +181,7 @@ class LearnerConfig(Config):
     rl_n_steps: int = setting(
         2048,
         ge=8,
-        doc="ppo: environment steps per rollout (SB3's default; about 25 episodes of 80 "
+        doc="ppo: environment steps per rollout (SB3's default; about 26 episodes of 80 "
         "steps); a checkpoint after every rollout",
     )
     rl_batch_size: int = setting(
@@ -211,6 +211,14 @@ class LearnerConfig(Config):
 
     def _validate(self) -> None:
         """The rules between fields."""
+        if self.kind in RL_KINDS and not 0.0 < self.action_high <= 1.0:
+            self._fail(
+                "action_high",
+                self.action_high,
+                f"a value in (0, 1] m/s for learner.kind = {self.kind!r} (the Gym env's bound)",
+            )
+        if self.kind == "ppo" and self.rl_batch_size == 1:
+            self._fail("rl_batch_size", 1, "0 (SB3's default) or at least 2 for ppo")
         if self.kind in RL_KINDS and self.action_low != -self.action_high:
             self._fail(
                 "action_low",

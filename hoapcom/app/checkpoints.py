@@ -63,7 +63,7 @@ class SeedCheckpoint:
         if self.config.learner.episodic:
             return episodic_learner_from_state(self.config.learner, self.learner_state)
         if self.config.learner.rl:
-            from hoapcom.app.sb3_env import Sb3Learner
+            from hoapcom.app.sb3_state import Sb3Learner
 
             return Sb3Learner.from_state_dict(self.learner_state)  # type: ignore[return-value]
         return ActorCritic.from_state_dict(self.learner_state)
@@ -75,7 +75,7 @@ class SeedCheckpoint:
         selected play's weights in best.npz) as a :class:`hoapcom.learn.DeterministicPolicy`.
         """
         if self.config.learner.rl:  # a Stable-Baselines3 model (the [rl] extra)
-            from hoapcom.app.sb3_env import policy_from_state
+            from hoapcom.app.sb3_state import policy_from_state
 
             return policy_from_state(self.config, self.learner_state)  # type: ignore[return-value]
         if not self.config.learner.episodic:
@@ -205,8 +205,15 @@ def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
         return
     with log.open() as f:
         n = max(0, sum(1 for _ in f) - 1)
-    # an episodic learner checkpoints every generation, the actor-critic every checkpoint_every
-    every = config.learner.population if config.learner.episodic else config.checkpoint_every
+    # an episodic learner checkpoints every generation, the actor-critic every checkpoint_every,
+    # a Stable-Baselines3 baseline before the rows of each step are written
+    every = (
+        config.learner.population
+        if config.learner.episodic
+        else 0
+        if config.learner.rl
+        else config.checkpoint_every
+    )
     if n > every:
         raise CheckpointError(
             f"{checkpoint_path(out, seed)} is missing although {log} shows {n} episodes: "

@@ -11,17 +11,16 @@ the heel rule are falls, the reward is the paper's.
   so no running statistics to checkpoint (no ``VecNormalize``).
 - **action**: the env's ``normalize_actions``: the box [-1, 1] means
   [``learner.action_low``, ``learner.action_high``] m/s.
-- :class:`ActionLog` keeps the actions of the episode under way: a checkpoint taken between two
-  steps of an episode stores them, and a resume replays them on a fresh env (the simulation is
-  deterministic) to the very state the checkpoint left.
-- :class:`Sb3Learner` is a model's training state as checkpoint data: the model in
-  Stable-Baselines3's own zip format (bytes), the random generators it draws from (torch's,
-  numpy's and Python's global ones, the action space's), the unfinished episode's actions and,
-  for SAC, the filled part of the replay buffer as arrays.
+- :class:`ActionLog` keeps the actions of the episode under way and the raw observation: a
+  checkpoint taken between two steps of an episode stores them, and a resume replays them on a
+  fresh env (the simulation is deterministic) to the very state the checkpoint left.
+- :func:`new_model` builds a fresh model of the run's settings; its training state as
+  checkpoint data is :mod:`hoapcom.app.sb3_state`'s.
 
 :class:`Sb3Policy` is a saved model's deterministic policy with the ``mean_action(state)`` of
 the other learners, so the evaluations, ``python -m hoapcom.evaluate`` and
-``python -m hoapcom.robustness`` play it through the one episode loop like any other policy.
+``python -m hoapcom.robustness`` play it through the one episode loop like any other policy
+(:func:`hoapcom.app.sb3_state.policy_from_state`).
 
 Importing this module needs gymnasium; building or loading a model needs the ``[rl]`` extra
 (:func:`hoapcom.app.rl_extra.require`).
@@ -29,9 +28,7 @@ Importing this module needs gymnasium; building or loading a model needs the ``[
 
 from __future__ import annotations
 
-import io
 import math
-import random
 from typing import Any
 
 import gymnasium as gym
@@ -39,20 +36,17 @@ import numpy as np
 
 from hoapcom.app.config import RunConfig
 from hoapcom.app.rl_extra import require
-from hoapcom.learn import CheckpointError, rng_from_state, rng_state
 
 __all__ = [
     "ActionLog",
-    "Sb3Learner",
     "Sb3Policy",
+    "SpacesOnly",
+    "action_log",
     "algorithm",
     "make_gym_env",
+    "new_model",
     "observation",
-    "policy_from_state",
 ]
-
-#: the replay buffer's arrays kept in a checkpoint (SB3's ReplayBuffer fields)
-BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 
 
 def algorithm(kind: str) -> Any:
@@ -70,23 +64,46 @@ def observation(config: RunConfig, state: np.ndarray) -> np.ndarray:
 
 
 class ActionLog(gym.Wrapper):  # type: ignore[type-arg]
-    """Keeps the actions of the episode under way (cleared at every reset)."""
+    """Keeps the actions of the episode under way (float64, as given) and the last raw
+    observation; cleared at every reset."""
 
     def __init__(self, env: gym.Env) -> None:  # type: ignore[type-arg]
         super().__init__(env)
         self.actions: list[np.ndarray] = []
+        self.raw_obs: np.ndarray | None = None
 
     def reset(self, **kwargs: Any) -> Any:
         self.actions = []
-        return self.env.reset(**kwargs)
+        obs, info = self.env.reset(**kwargs)
+        self.raw_obs = np.array(obs, dtype=np.float64, copy=True)
+        return obs, info
 
     def step(self, action: Any) -> Any:
-        self.actions.append(np.array(action, dtype=np.float32, copy=True).reshape(-1))
-        return self.env.step(action)
+        self.actions.append(np.array(action, dtype=np.float64, copy=True).reshape(-1))
+        obs, *rest = self.env.step(action)
+        self.raw_obs = np.array(obs, dtype=np.float64, copy=True)
+        return (obs, *rest)
+
+    @property
+    def episode_return(self) -> float:
+        """The paper's return of the episode under way (the env's own float64 sum)."""
+        unwrapped: Any = self.env.unwrapped  # the PunchGymEnv
+        return float(unwrapped.punch_env.outcome.episode_return)
 
 
-def make_gym_env(config: RunConfig) -> ActionLog:
-    """The run's PunchGymEnv with normalised observations, the action log outermost."""
+def observation_space() -> gym.spaces.Box:
+    """The normalised observation's box: the learner's box maps onto [-1, 1]; a fall ends the
+    episode near its edge, and the raw observation is bounded by 0.5 m."""
+    return gym.spaces.Box(-10.0, 10.0, shape=(2,), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.Box:
+    """The normalised action (PunchGymEnv's with ``normalize_actions``)."""
+    return gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+
+def make_gym_env(config: RunConfig) -> gym.Env:  # type: ignore[type-arg]
+    """The run's PunchGymEnv with the action log, then the normalised observation."""
     from hoapcom.app.adapters import make_scaler
     from hoapcom.sim.gym_env import PunchGymEnv
 
@@ -98,15 +115,33 @@ def make_gym_env(config: RunConfig) -> ActionLog:
         action_bound=config.learner.action_high,
         normalize_actions=True,
     )
-    # the raw observation (CoM x [m], t [s]) is bounded by 0.5 m: the normalised one stays
-    # near [-1, 1] within the learner's box, and a fall ends the episode near its edge
-    space = gym.spaces.Box(-10.0, 10.0, shape=(2,), dtype=np.float32)
-    env = gym.wrappers.TransformObservation(
-        base,
+    assert base.action_space == action_space()
+    return gym.wrappers.TransformObservation(
+        ActionLog(base),
         lambda o: observation(config, scaler.state(float(o[0]), float(o[1]))),
-        space,
+        observation_space(),
     )
-    return ActionLog(env)
+
+
+def action_log(env: Any) -> ActionLog:
+    """The ActionLog inside a wrapped env (a Monitor, a TransformObservation, ...)."""
+    while not isinstance(env, ActionLog):
+        env = env.env
+    return env
+
+
+class SpacesOnly(gym.Env):  # type: ignore[type-arg]
+    """The normalised spaces without a simulation: what a model needs to be rebuilt for play."""
+
+    def __init__(self) -> None:
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+
+    def reset(self, **kwargs: Any) -> Any:
+        raise RuntimeError("SpacesOnly has no simulation: play the policy with Sb3Policy")
+
+    def step(self, action: Any) -> Any:
+        raise RuntimeError("SpacesOnly has no simulation: play the policy with Sb3Policy")
 
 
 class Sb3Policy:
@@ -125,159 +160,32 @@ class Sb3Policy:
         return float(np.clip(float(np.asarray(a).reshape(-1)[0]), -1.0, 1.0)) * bound
 
 
-# ----------------------------------------------------------------------------- the state
+# ----------------------------------------------------------------------------- the model
 
 
-class Sb3Learner:
-    """A Stable-Baselines3 model's training state between two steps, as checkpoint data.
+def new_model(config: RunConfig, seed: int, venv: Any) -> Any:
+    """A fresh PPO or SAC model of the run's settings, seeded by the seed, logging nowhere."""
+    from stable_baselines3.common.logger import Logger
 
-    ``model`` is the zip of ``model.save`` (None: no step taken yet); ``episode`` the finished
-    training episodes; ``timesteps`` the environment steps; ``rng`` the generators' states;
-    ``last_obs`` and ``last_episode_starts`` what the model steps from next; ``actions`` the
-    unfinished episode's actions (normalised); ``buffer`` SAC's replay buffer (filled part).
-    """
-
-    def __init__(
-        self,
-        kind: str,
-        episode: int = 0,
-        timesteps: int = 0,
-        model: bytes | None = None,
-        rng: dict[str, Any] | None = None,
-        last_obs: np.ndarray | None = None,
-        last_episode_starts: np.ndarray | None = None,
-        actions: np.ndarray | None = None,
-        buffer: dict[str, Any] | None = None,
-    ) -> None:
-        self.kind = kind
-        self.episode = int(episode)
-        self.timesteps = int(timesteps)
-        self.model = model
-        self.rng = rng
-        self.last_obs = last_obs
-        self.last_episode_starts = last_episode_starts
-        self.actions = np.zeros((0, 1), np.float32) if actions is None else actions
-        self.buffer = buffer
-
-    # --- capture from a live model, restore into one
-    def capture(self, model: Any, log: ActionLog) -> None:
-        """Take the live model's state (after a step)."""
-        import torch
-
-        buf = io.BytesIO()
-        model.save(buf)
-        self.model = buf.getvalue()
-        self.timesteps = int(model.num_timesteps)
-        np_state: Any = np.random.get_state()  # noqa: NPY002 (SB3 draws from the global one)
-        py_state = random.getstate()
-        self.rng = {
-            "torch": torch.get_rng_state().numpy().copy(),
-            "numpy": {
-                "keys": np.asarray(np_state[1], dtype=np.uint32).copy(),
-                "pos": int(np_state[2]),
-                "has_gauss": int(np_state[3]),
-                "cached_gaussian": float(np_state[4]),
-            },
-            "random": {
-                "version": int(py_state[0]),
-                "state": [int(v) for v in py_state[1]],
-                "gauss_next": py_state[2],
-            },
-            "action_space": rng_state(model.action_space.np_random),
-        }
-        self.last_obs = np.array(model._last_obs, copy=True)
-        self.last_episode_starts = np.array(model._last_episode_starts, copy=True)
-        self.actions = (
-            np.stack(log.actions).astype(np.float32)
-            if log.actions
-            else np.zeros((0, 1), np.float32)
-        )
-        rb = getattr(model, "replay_buffer", None)
-        if rb is not None:
-            n = rb.buffer_size if rb.full else rb.pos
-            self.buffer = {"pos": int(rb.pos), "full": bool(rb.full)}
-            for name in BUFFER_FIELDS:
-                self.buffer[name] = np.array(getattr(rb, name)[:n], copy=True)
-
-    def restore_rng(self, model: Any) -> None:
-        """Set the global generators and the action space's to the captured states."""
-        import torch
-
-        r = self.rng
-        if r is None:
-            return
-        torch.set_rng_state(torch.from_numpy(np.asarray(r["torch"], dtype=np.uint8).copy()))
-        n = r["numpy"]
-        np.random.set_state(  # noqa: NPY002
-            (
-                "MT19937",
-                np.asarray(n["keys"], dtype=np.uint32),
-                int(n["pos"]),
-                int(n["has_gauss"]),
-                float(n["cached_gaussian"]),
-            )
-        )
-        p = r["random"]
-        random.setstate((int(p["version"]), tuple(int(v) for v in p["state"]), p["gauss_next"]))
-        model.action_space._np_random = rng_from_state(r["action_space"])
-
-    def restore_buffer(self, model: Any) -> None:
-        """Fill SAC's fresh replay buffer with the captured part."""
-        rb = getattr(model, "replay_buffer", None)
-        if rb is None or self.buffer is None:
-            return
-        b = self.buffer
-        for name in BUFFER_FIELDS:
-            part = np.asarray(b[name])
-            getattr(rb, name)[: len(part)] = part
-        rb.pos, rb.full = int(b["pos"]), bool(b["full"])
-
-    # --- as checkpoint data
-    def state_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {
-            "kind": self.kind,
-            "episode": self.episode,
-            "timesteps": self.timesteps,
-            "actions": self.actions,
-        }
-        if self.model is not None:
-            d["model"] = np.frombuffer(self.model, dtype=np.uint8).copy()
-            d["rng"] = self.rng
-            d["last_obs"] = self.last_obs
-            d["last_episode_starts"] = self.last_episode_starts
-        if self.buffer is not None:
-            d["buffer"] = self.buffer
-        return d
-
-    @classmethod
-    def from_state_dict(cls, state: dict[str, Any]) -> Sb3Learner:
-        try:
-            model = state.get("model")
-            return cls(
-                str(state["kind"]),
-                int(state["episode"]),
-                int(state["timesteps"]),
-                None if model is None else np.asarray(model, dtype=np.uint8).tobytes(),
-                state.get("rng"),
-                None if model is None else np.asarray(state["last_obs"]),
-                None if model is None else np.asarray(state["last_episode_starts"]),
-                np.asarray(state["actions"], dtype=np.float32).reshape(-1, 1),
-                state.get("buffer"),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(
-                f"the Stable-Baselines3 learner state is incomplete ({exc!r}): delete the seed "
-                "folder to retrain it"
-            ) from None
-
-
-def policy_from_state(config: RunConfig, state: dict[str, Any]) -> Sb3Policy:
-    """The deterministic policy of a checkpoint's Stable-Baselines3 learner state."""
-    learner = Sb3Learner.from_state_dict(state)
-    if learner.model is None:
-        raise CheckpointError(
-            "the Stable-Baselines3 checkpoint holds no model yet (no step trained): train it "
-            "further, or play a checkpoint written after its first step"
-        )
-    model = algorithm(config.learner.kind).load(io.BytesIO(learner.model), device="cpu")
-    return Sb3Policy(model, config, learner.episode)
+    lc = config.learner
+    kwargs: dict[str, Any] = {
+        "learning_rate": lc.rl_learning_rate,
+        "seed": seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+    policy_kwargs: dict[str, Any] = {}
+    if lc.rl_net_arch:
+        policy_kwargs["net_arch"] = list(lc.rl_net_arch)
+    if lc.rl_batch_size:
+        kwargs["batch_size"] = lc.rl_batch_size
+    if lc.kind == "ppo":
+        kwargs["n_steps"] = lc.rl_n_steps
+        policy_kwargs["log_std_init"] = lc.rl_log_std_init
+    else:
+        kwargs["learning_starts"] = lc.rl_learning_starts
+    kwargs["policy_kwargs"] = policy_kwargs
+    model = algorithm(lc.kind)("MlpPolicy", venv, **kwargs)
+    # SB3 would make a log folder under /tmp at every learn call; the run folder is the log
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model

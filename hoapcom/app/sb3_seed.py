@@ -10,11 +10,18 @@ the middle of a chunk if need be. After every step:
 
 - with ``run.eval_every`` > 0, the first step that has passed a multiple of it plays the
   deterministic policy through the one episode loop (``evals.csv``), and so does the last;
-- the checkpoint is written. It holds the model (SB3's zip), the random generators, the
-  actions of the episode under way and SAC's replay buffer (:class:`~hoapcom.app.sb3_env.
-  Sb3Learner`): a resume loads the model, replays those actions on a fresh env (the simulation
-  is deterministic; the observation reached is checked against the one saved) and continues
-  with the same bits as a run that was never stopped.
+- the checkpoint is written. It holds the weights and optimiser states, the counters, the
+  random generators, the actions of the episode under way and SAC's replay buffer
+  (:class:`~hoapcom.app.sb3_state.Sb3Learner`, no pickle): a resume rebuilds the model, loads
+  them, replays those actions on a fresh env (the simulation is deterministic; the raw
+  observation and the return reached are checked against the saved ones) and continues with
+  the same bits as a run that was never stopped.
+
+At the budget SB3 stops inside its step: PPO's last partial rollout gets no update and SAC's
+last step no gradient step. The strategy completes the bookkeeping SB3 skips there (the next
+observation; SAC's last transition), so a finished run can be extended with more episodes; the
+extension continues from the final state, which is not the same bits as a run trained to the
+larger budget from the start.
 
 :func:`train_sb3_seed` trains a seed that way, evaluates the final policy into
 ``seed_N/final_eval.json`` and hands the seed on (no selection applies to a baseline: its
@@ -24,7 +31,7 @@ parallel workers, and one thread keeps the float sums in one order.
 
 from __future__ import annotations
 
-import io
+import math
 import time
 from collections.abc import Callable, Generator
 from pathlib import Path
@@ -41,71 +48,45 @@ from hoapcom.app.events import EpisodeDone, Report
 from hoapcom.app.in_process_seed import train_in_process
 from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import eval_row, finite_json, metrics_row, plain_values
-from hoapcom.app.sb3_env import (
-    ActionLog,
-    Sb3Learner,
-    Sb3Policy,
-    algorithm,
-    make_gym_env,
-    policy_from_state,
-)
+from hoapcom.app.sb3_env import Sb3Policy, action_log, make_gym_env, new_model
+from hoapcom.app.sb3_state import Sb3Learner, model_from_state, policy_from_state
 from hoapcom.app.seed_loop import SeedState, Step
 from hoapcom.learn import CheckpointError
 
-__all__ = ["Sb3Strategy", "new_model", "train_sb3_seed"]
-
-
-def new_model(config: RunConfig, seed: int, venv: Any) -> Any:
-    """A fresh PPO or SAC model of the run's settings, seeded by the seed."""
-    lc = config.learner
-    kwargs: dict[str, Any] = {
-        "learning_rate": lc.rl_learning_rate,
-        "seed": seed,
-        "device": "cpu",
-        "verbose": 0,
-    }
-    policy_kwargs: dict[str, Any] = {}
-    if lc.rl_net_arch:
-        policy_kwargs["net_arch"] = list(lc.rl_net_arch)
-    if lc.rl_batch_size:
-        kwargs["batch_size"] = lc.rl_batch_size
-    if lc.kind == "ppo":
-        kwargs["n_steps"] = lc.rl_n_steps
-        policy_kwargs["log_std_init"] = lc.rl_log_std_init
-    else:
-        kwargs["learning_starts"] = lc.rl_learning_starts
-    kwargs["policy_kwargs"] = policy_kwargs
-    return algorithm(lc.kind)("MlpPolicy", venv, **kwargs)
+__all__ = ["Sb3Strategy", "train_sb3_seed"]
 
 
 class _Episodes(BaseCallback):  # type: ignore[misc]
     """Counts the finished episodes of a learn call into table rows; stops at the budget."""
 
-    def __init__(self, seed: int, first: int, budget: int) -> None:
+    def __init__(self, seed: int, first: int, budget: int, steps: int) -> None:
         super().__init__()
         self.seed, self.next, self.budget = seed, first, budget
         self.rows: list[list[Any]] = []
         self.events: list[EpisodeDone] = []
-        self.ret, self.steps, self.t0 = 0.0, 0, time.perf_counter()
+        self.steps, self.t0 = steps, time.perf_counter()
+        self.stopped: dict[str, Any] | None = None  # the locals SB3 stopped in, at the budget
 
     def _on_step(self) -> bool:
-        self.ret += float(self.locals["rewards"][0])
         self.steps += 1
         if not self.locals["dones"][0]:
             return True
-        info = self.locals["infos"][0]
-        outcome = finite_json(plain_values(info.get("outcome", {})))
+        outcome = finite_json(plain_values(self.locals["infos"][0].get("outcome", {})))
+        ret = float(outcome.get("episode_return", math.nan))  # the env's float64 sum
         now = time.perf_counter()
-        row = metrics_row(self.seed, self.next, self.ret, self.steps, outcome, now - self.t0)
+        row = metrics_row(self.seed, self.next, ret, self.steps, outcome, now - self.t0)
         self.rows.append(row)
         self.events.append(
             EpisodeDone(
-                self.seed, self.next, outcome.get("momentum"), self.ret, bool(row[4]), bool(row[5])
+                self.seed, self.next, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])
             )
         )
         self.next += 1
-        self.ret, self.steps, self.t0 = 0.0, 0, now
-        return self.next < self.budget
+        self.steps, self.t0 = 0, now
+        if self.next < self.budget:
+            return True
+        self.stopped = dict(self.locals)
+        return False
 
 
 class Sb3Strategy:
@@ -122,7 +103,7 @@ class Sb3Strategy:
         self.venv: Any = None
         self.eval_env: Any = None
         self.steps = 0  # steps taken by this strategy
-        self.partial = (0.0, 0)  # the unfinished episode's return and steps after a resume
+        self.partial = 0  # steps of the unfinished episode
 
     # --- the SeedStrategy protocol
     def new_learner(self, config: RunConfig, seed: int) -> Sb3Learner:
@@ -135,9 +116,10 @@ class Sb3Strategy:
                 f"checkpoint {path} holds a {learner.kind} model, the run is "
                 f"{self.config.learner.kind}: resume with its own config, or delete {path.parent}"
             )
-        if len(state.rows) != learner.episode:
+        rows = state.rows
+        if len(rows) != learner.episode or (rows and rows[-1][1] != learner.episode - 1):
             raise CheckpointError(
-                f"checkpoint {path} is inconsistent ({len(state.rows)} metrics rows for "
+                f"checkpoint {path} is inconsistent ({len(rows)} metrics rows for "
                 f"{learner.episode} episodes): delete {path.parent} to retrain seed {self.seed}"
             )
         state.eval_learners = [None] * len(state.evals)
@@ -155,14 +137,15 @@ class Sb3Strategy:
         lc = self.config.learner
         chunk = lc.rl_n_steps if lc.kind == "ppo" else lc.rl_chunk_steps
         first = learner.episode
-        counter = _Episodes(self.seed, first, self.config.episodes)
-        counter.ret, counter.steps = self.partial
+        counter = _Episodes(self.seed, first, self.config.episodes, self.partial)
         t0 = time.perf_counter()
         self.model.learn(chunk, callback=counter, reset_num_timesteps=False, progress_bar=False)
+        if counter.stopped is not None:
+            self._finish_stopped_step(counter.stopped)
         wall = time.perf_counter() - t0
-        self.partial = (counter.ret, counter.steps)
+        self.partial = counter.steps
         learner.episode = counter.next
-        learner.capture(self.model, self._log())
+        learner.capture(self.model, action_log(self.venv.envs[0]))
         self.steps += 1
         evals = []
         every = self.config.eval_every
@@ -183,35 +166,42 @@ class Sb3Strategy:
         )
 
     # --- the model and its env
-    def _log(self) -> ActionLog:
-        env = self.venv.envs[0].env  # Monitor(ActionLog(...))
-        assert isinstance(env, ActionLog)
-        return env
+    def _finish_stopped_step(self, at: dict[str, Any]) -> None:
+        """What SB3 skips when the callback stops it (at the budget): the next observation,
+        and SAC's transition of that step (as its collect_rollouts would store it)."""
+        model = self.model
+        if self.config.learner.kind == "ppo":
+            model._last_obs = at["new_obs"]
+            model._last_episode_starts = at["dones"]
+        else:
+            model._store_transition(
+                model.replay_buffer,
+                at["buffer_actions"],
+                at["new_obs"],
+                at["rewards"],
+                at["dones"],
+                at["infos"],
+            )
+            model._episode_num += 1
 
     def _ensure_model(self, learner: Sb3Learner) -> None:
         if self.model is not None:
             return
         self.venv = DummyVecEnv([lambda: Monitor(make_gym_env(self.config))])
-        if learner.model is None:
+        if learner.params is None:
             self.model = new_model(self.config, self.seed, self.venv)
             return
-        self.model = algorithm(learner.kind).load(
-            io.BytesIO(learner.model), env=self.venv, device="cpu"
-        )
-        self.model._last_obs = np.array(learner.last_obs, copy=True)
-        self.model._last_episode_starts = np.array(learner.last_episode_starts, copy=True)
-        learner.restore_buffer(self.model)
+        self.model = model_from_state(self.config, learner, self.venv, self.seed)
         self.partial = self._replay(learner)
-        learner.restore_rng(self.model)  # last: loading and replaying may draw from them
+        learner.restore_rng(self.model)  # last: building and replaying may draw from them
 
-    def _replay(self, learner: Sb3Learner) -> tuple[float, int]:
+    def _replay(self, learner: Sb3Learner) -> int:
         """Step a fresh env through the unfinished episode's actions to the saved state."""
         monitor = self.venv.envs[0]
+        log = action_log(monitor)
         obs, _ = monitor.reset()
-        ret = 0.0
         for a in learner.actions:
-            obs, r, terminated, truncated, _ = monitor.step(a)
-            ret += float(r)
+            obs, _, terminated, truncated, _ = monitor.step(a)
             if terminated or truncated:
                 raise CheckpointError(
                     f"seed {self.seed}: the saved episode ended while it was replayed (the "
@@ -219,14 +209,19 @@ class Sb3Strategy:
                     "the same hoapcom and PyBullet, or delete the seed folder"
                 )
         saved = np.asarray(learner.last_obs).reshape(-1)
-        if not np.array_equal(np.asarray(obs, np.float32), saved):
+        reached = (np.asarray(obs, np.float32), log.raw_obs, log.episode_return)
+        want = (saved, learner.raw_obs, learner.partial_return)
+        same = np.array_equal(reached[0], want[0]) and (
+            want[1] is None or np.array_equal(np.asarray(reached[1]), want[1])
+        )
+        if not same or (len(learner.actions) and reached[2] != want[2]):
             raise CheckpointError(
-                f"seed {self.seed}: replaying the saved episode reached {obs}, not the saved "
-                f"{saved} (the simulation differs from the one that "
-                "wrote the checkpoint): resume with the same hoapcom and PyBullet, or delete "
-                "the seed folder"
+                f"seed {self.seed}: replaying the saved episode reached the state {log.raw_obs} "
+                f"and the return {reached[2]!r}, not the saved {learner.raw_obs} and "
+                f"{want[2]!r} (the simulation differs from the one that wrote the checkpoint): "
+                "resume with the same hoapcom and PyBullet, or delete the seed folder"
             )
-        return ret, len(learner.actions)
+        return len(learner.actions)
 
     def policy(self, episode: int) -> Sb3Policy:
         """The live model's deterministic policy."""

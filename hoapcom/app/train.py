@@ -326,6 +326,13 @@ def run_training(
             config = _prepare_folder(out, config, resume, resume_overrides)
             if config.learner.rl:  # the [rl] extra, before anything is written
                 rl_extra.require()
+                if env_factory is not None:
+                    raise RunConfigError(
+                        f"env_factory with learner.kind = {config.learner.kind!r}: a "
+                        "Stable-Baselines3 baseline learns on the Gym env of the run's config; "
+                        "leave env_factory out",
+                        field="learner.kind",
+                    )
             status = {s: _seed_done(out, config, s, evaluate) for s in config.seeds}
             if config.init_from:  # fail now, not in a worker after the others started
                 for s in config.seeds:

@@ -2,8 +2,9 @@
 
 Runs where the ``[rl]`` extra (Stable-Baselines3, torch) is installed and skips elsewhere (CI
 installs no torch); the refusals without the extra run everywhere. The runs use the shortened
-task of test_train (episodes of 22 learning steps) and chunks of 32 steps, so every checkpoint
-falls inside an episode and a resume has to replay it.
+task of test_train (episodes of 22 learning steps, the ball hit after the 12th) with actions
+within 0.01 m/s (no falls) and chunks of 40 steps, so the first checkpoint falls after the hit
+of the second episode and, for SAC, inside its uniform warm-up: a resume has to replay both.
 """
 
 from __future__ import annotations
@@ -32,10 +33,12 @@ SHORT = [
     "run.seeds=[0]",
     "learner.t_low=0.5",
     "learner.t_high=1.6",
+    "learner.action_low=-0.01",
+    "learner.action_high=0.01",
 ]
-K = 5  # episodes: 110 steps, 4 chunks of 32
-CHUNK = {"ppo": ["learner.rl_n_steps=32", "learner.rl_batch_size=16"],
-         "sac": ["learner.rl_chunk_steps=32", "learner.rl_learning_starts=20",
+K = 5  # episodes: 110 steps, chunks of 40
+CHUNK = {"ppo": ["learner.rl_n_steps=40", "learner.rl_batch_size=20"],
+         "sac": ["learner.rl_chunk_steps=40", "learner.rl_learning_starts=60",
                  "learner.rl_batch_size=16", "learner.rl_net_arch=[16, 16]"]}  # fmt: skip
 
 
@@ -50,16 +53,28 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return [{k: v for k, v in r.items() if k != "wall_seconds"} for r in csv.DictReader(f)]
 
 
-class _StopAfterSecondChunk:
-    """on_episode hook: Ctrl-C after the second chunk's checkpoint (inside an episode)."""
-
-    def __init__(self) -> None:
-        self.calls = 0
+class _StopAfterFirstChunk:
+    """on_episode hook: Ctrl-C after the first chunk's checkpoint (inside an episode)."""
 
     def __call__(self, seed: int, episodes: int) -> None:
-        self.calls += 1
-        if self.calls == 2:
-            raise KeyboardInterrupt
+        raise KeyboardInterrupt
+
+
+def _same(a: Any, b: Any, where: str = "") -> None:
+    """Nested checkpoint values equal bit for bit (arrays by their bytes and dtype)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), where
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}/{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, where
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +98,7 @@ def test_a_run_writes_the_folder_of_every_learner(reference: tuple[str, Path]) -
     kind, out = reference
     rows = _rows(out / "seed_0" / "metrics.csv")
     assert [int(r["episode"]) for r in rows] == list(range(K))
-    assert {int(r["n_steps"]) for r in rows if r["fell"] == "0"} == {22}
+    assert {int(r["n_steps"]) for r in rows} == {22} and {r["fell"] for r in rows} == {"0"}
     evals = _rows(out / "seed_0" / "evals.csv")
     done = [int(r["episode"]) for r in evals]  # chunk ends past a multiple of 2, and the last
     pairs = zip(done, done[1:], strict=False)
@@ -122,27 +137,59 @@ def test_the_final_evaluation_is_the_models_deterministic_gym_rollout(
 def test_interrupted_inside_an_episode_then_resumed_equals_uninterrupted(
     reference: tuple[str, Path], tmp_path: Path
 ) -> None:
+    """Stopped after the first chunk (inside the second episode, after its hit; SAC inside its
+    warm-up), resumed in a new process: every table and every part of the learner state (weights,
+    optimisers, counters, all four generators, the replay buffer) equals the uninterrupted run's."""
+    import json
+    import subprocess
+
     kind, ref = reference
     out = tmp_path / "B"
     config = _config(kind, "run.eval_every=2")
     with pytest.raises(KeyboardInterrupt):
-        train.run_training(config, out, progress=False, on_episode=_StopAfterSecondChunk())
+        train.run_training(config, out, progress=False, on_episode=_StopAfterFirstChunk())
     mid = load_checkpoint(out / "seed_0" / "checkpoint.npz")["learner"]
-    assert 0 < mid["episode"] < K and len(mid["actions"]) > 0  # inside an episode
-    train.run_training(config, out, resume=True, progress=False, figures=False)
-    assert _rows(out / "seed_0" / "metrics.csv") == _rows(ref / "seed_0" / "metrics.csv")
-    assert _rows(out / "seed_0" / "evals.csv") == _rows(ref / "seed_0" / "evals.csv")
+    assert mid["episode"] == 1 and len(mid["actions"]) == 18  # 40 = 22 + 18 steps
+    assert mid["partial_return"] != 0.0  # the ball is hit in the part replayed
+    if kind == "sac":
+        assert mid["counters"]["num_timesteps"] < 60  # still in the uniform warm-up
+    code = subprocess.run(
+        [sys.executable, "-m", "hoapcom.train", "--resume", str(out), "--no-progress",
+         "--no-figures", "--workers", "1"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert code.returncode == 0, code.stderr[-2000:]
+    for table in ("metrics.csv", "evals.csv"):
+        assert _rows(out / "seed_0" / table) == _rows(ref / "seed_0" / table)
     a = load_checkpoint(out / "seed_0" / "checkpoint.npz")["learner"]
     b = load_checkpoint(ref / "seed_0" / "checkpoint.npz")["learner"]
-    assert a["timesteps"] == b["timesteps"]
-    assert a["rng"]["torch"].tobytes() == b["rng"]["torch"].tobytes()
-    # the weights, bit for bit
-    pa = read_seed_checkpoint(out / "seed_0" / "checkpoint.npz").policy().model.policy
-    pb = read_seed_checkpoint(ref / "seed_0" / "checkpoint.npz").policy().model.policy
-    for (name, x), (_, y) in zip(pa.state_dict().items(), pb.state_dict().items(), strict=True):
-        assert x.numpy().tobytes() == y.numpy().tobytes(), name
-    if kind == "sac":
-        assert a["buffer"]["observations"].tobytes() == b["buffer"]["observations"].tobytes()
+    _same(a, b)
+    fa = json.loads((out / "seed_0" / "final_eval.json").read_text())
+    fb = json.loads((ref / "seed_0" / "final_eval.json").read_text())
+    assert fa["trajectory"] == fb["trajectory"]
+
+
+def test_a_finished_run_extends_with_more_episodes(
+    reference: tuple[str, Path], tmp_path: Path
+) -> None:
+    """A finished run resumed with a larger budget continues from its final state (the step
+    SB3 stopped in completed), its first rows unchanged."""
+    import shutil
+
+    kind, ref = reference
+    out = tmp_path / "X"
+    shutil.copytree(ref, out)
+    summary = train.run_training(
+        _config(kind, "run.eval_every=2"),
+        out,
+        resume=True,
+        progress=False,
+        figures=False,
+        resume_overrides=lambda c: c.replace(episodes=K + 2),
+    )
+    rows = _rows(out / "seed_0" / "metrics.csv")
+    assert len(rows) == K + 2 and rows[:K] == _rows(ref / "seed_0" / "metrics.csv")
+    assert summary["training_episodes_total"] == K + 2
 
 
 def test_a_resume_with_another_algorithm_is_refused(
@@ -192,6 +239,8 @@ def test_a_missing_extra_is_refused_with_the_pip_command(
         (["learner.kind=ppo", "run.init_from=elsewhere"], "init_from"),
         (["learner.kind=ppo", "learner.rl_n_steps=4"], "rl_n_steps"),
         (["learner.kind=ppo", "run.episodes=0"], "episodes"),
+        (["learner.kind=ppo", "learner.rl_batch_size=1"], "rl_batch_size"),
+        (["learner.kind=sac", "learner.action_high=1.5", "learner.action_low=-1.5"], "action_high"),
     ],
 )
 def test_bad_baseline_settings_are_refused_naming_the_field(extra: list[str], match: str) -> None:
@@ -220,3 +269,28 @@ def test_evaluate_and_compare_take_a_baseline_run(
     assert row["learner"] == kind and row["basis"].startswith("MLP")
     assert row["episodes_per_seed"] == K
     assert (tmp_path / "cmp" / "learning_curves.png").is_file()
+
+
+def test_an_env_factory_is_refused_for_a_baseline(sb3: Any, tmp_path: Path) -> None:
+    from hoapcom.app.config import RunConfigError
+
+    out = tmp_path / "F"
+    with pytest.raises(RunConfigError, match="env_factory"):
+        train.run_training(_config("ppo"), out, progress=False, env_factory=lambda c: None)
+    assert not out.exists()
+
+
+def test_a_missing_checkpoint_beside_written_rows_is_refused(
+    reference: tuple[str, Path], tmp_path: Path
+) -> None:
+    """Rows are written after their step's checkpoint: rows without one mean it was lost."""
+    import shutil
+
+    from hoapcom.learn import CheckpointError
+
+    kind, ref = reference
+    out = tmp_path / "M"
+    shutil.copytree(ref, out)
+    (out / "seed_0" / "checkpoint.npz").unlink()
+    with pytest.raises(CheckpointError, match="missing"):
+        train.run_training(_config(kind), out, resume=True, progress=False)
