@@ -10,6 +10,7 @@ import json
 import shutil
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -87,11 +88,24 @@ SLOW_VARIANTS = ("cmaes-tilt",)
         for v in sorted(VARIANTS)
     ],
 )
-def run_1w(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp(f"episodic_{request.param}") / "one"
-    cfg = _config(*VARIANTS[request.param])
-    train.run_training(cfg, out, progress=False, workers=1, figures=False)
-    return out
+def run_1w(request: pytest.FixtureRequest, trained: Callable[[str], Path]) -> Path:
+    return trained(request.param)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """The run of a variant (1 worker), trained once per module and only read by the tests."""
+    runs: dict[str, Path] = {}
+
+    def get(variant: str) -> Path:
+        if variant not in runs:
+            out = tmp_path_factory.mktemp(f"episodic_{variant}") / "one"
+            cfg = _config(*VARIANTS[variant])
+            train.run_training(cfg, out, progress=False, workers=1, figures=False)
+            runs[variant] = out
+        return runs[variant]
+
+    return get
 
 
 def _learner_only(run: Path) -> None:
@@ -419,14 +433,13 @@ def test_a_tilt_constrained_run_plays_its_candidates_without_the_heel_rule() -> 
 
 
 def test_a_restart_leaves_the_generations_before_it_alone_and_starts_at_the_best_play(
-    tmp_path: Path,
+    tmp_path: Path, trained: Callable[[str], Path]
 ) -> None:
     """cmaes with learner.restart_episodes = POP: generation 0 is the plain run's bit for bit;
     the mean played at generation 1 is the best standing play of generation 0."""
-    plain, restarted = tmp_path / "plain", tmp_path / "restart"
-    train.run_training(_config("cmaes"), plain, progress=False, figures=False)
-    cfg = _config("cmaes", f"learner.restart_episodes={POP}")
-    train.run_training(cfg, restarted, progress=False, figures=False)
+    plain, restarted = trained("cmaes"), trained("cmaes-restart")
+    cfg = _config(*VARIANTS["cmaes-restart"])
+    assert _config_of(restarted) == cfg and _config_of(plain) == _config("cmaes")
     a, b = _rows(plain / "metrics.csv"), _rows(restarted / "metrics.csv")
     assert a[:POP] == b[:POP] and a[POP:] != b[POP:]
     ck = read_seed_checkpoint(restarted / "seed_0" / "checkpoint.npz")
