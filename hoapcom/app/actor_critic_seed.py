@@ -22,8 +22,8 @@ import numpy as np
 from hoapcom.app.adapters import ExploringPolicy, LearnedPolicy, make_scaler
 from hoapcom.app.checkpoints import read_init_source
 from hoapcom.app.config import RunConfig
-from hoapcom.app.events import EpisodeDone, Report
-from hoapcom.app.in_process_seed import train_in_process
+from hoapcom.app.events import Report
+from hoapcom.app.in_process_seed import episode_done, train_in_process
 from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import EVAL_COLUMNS, eval_row, finite_json, metrics_row
 from hoapcom.app.seed_loop import SeedState, Step
@@ -125,9 +125,7 @@ class ActorCriticStrategy:
             rows=[row],
             evals=evals,
             wall=dt,
-            events=[
-                EpisodeDone(seed, idx, outcome.get("momentum"), ret, bool(row[4]), bool(row[5]))
-            ],
+            events=[episode_done(row)],
             index=idx,
             eval_learners=kept,
         )

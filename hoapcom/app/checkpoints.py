@@ -207,13 +207,11 @@ def check_missing_checkpoint(out: Path, config: RunConfig, seed: int) -> None:
         n = max(0, sum(1 for _ in f) - 1)
     # an episodic learner checkpoints every generation, the actor-critic every checkpoint_every,
     # a Stable-Baselines3 baseline before the rows of each step are written
-    every = (
-        config.learner.population
-        if config.learner.episodic
-        else 0
-        if config.learner.rl
-        else config.checkpoint_every
-    )
+    every = config.checkpoint_every
+    if config.learner.episodic:
+        every = config.learner.population
+    elif config.learner.rl:
+        every = 0
     if n > every:
         raise CheckpointError(
             f"{checkpoint_path(out, seed)} is missing although {log} shows {n} episodes: "

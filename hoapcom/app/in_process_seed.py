@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from hoapcom.app.config import RunConfig
-from hoapcom.app.events import Report
+from hoapcom.app.events import EpisodeDone, Report
+from hoapcom.app.run_folder import METRICS_COLUMNS
 from hoapcom.app.seed_loop import (
     SeedState,
     consume,
@@ -25,7 +26,20 @@ from hoapcom.app.seed_loop import (
     write_final_eval,
 )
 
-__all__ = ["train_in_process"]
+__all__ = ["episode_done", "train_in_process"]
+
+
+def episode_done(row: list[Any]) -> EpisodeDone:
+    """The progress event of one training episode, from its metrics.csv row."""
+    cell = dict(zip(METRICS_COLUMNS, row, strict=True))
+    return EpisodeDone(
+        int(cell["seed"]),
+        int(cell["episode"]),
+        cell["momentum"],
+        float(cell["return"]),
+        bool(cell["fell"]),
+        bool(cell["jumped"]),
+    )
 
 
 def train_in_process(

@@ -45,7 +45,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import EpisodeDone, Report
-from hoapcom.app.in_process_seed import train_in_process
+from hoapcom.app.in_process_seed import episode_done, train_in_process
 from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import eval_row, finite_json, metrics_row, plain_values
 from hoapcom.app.sb3_env import Sb3Policy, action_log, make_gym_env, new_model
@@ -76,11 +76,7 @@ class _Episodes(BaseCallback):  # type: ignore[misc]
         now = time.perf_counter()
         row = metrics_row(self.seed, self.next, ret, self.steps, outcome, now - self.t0)
         self.rows.append(row)
-        self.events.append(
-            EpisodeDone(
-                self.seed, self.next, outcome.get("momentum"), ret, bool(row[4]), bool(row[5])
-            )
-        )
+        self.events.append(episode_done(row))
         self.next += 1
         self.steps, self.t0 = 0, now
         if self.next < self.budget:

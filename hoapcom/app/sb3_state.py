@@ -88,10 +88,6 @@ class Sb3Learner:
         self.partial_return = float(state.get("partial_return", 0.0))
         self.buffer: dict[str, Any] | None = state.get("buffer")
 
-    @property
-    def timesteps(self) -> int:
-        return int(self.counters.get("num_timesteps", 0))
-
     # --- capture from a live model, restore into one
     def capture(self, model: Any, log: ActionLog) -> None:
         """Take the live model's state (after a step)."""
