@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.adapters import ExploringPolicy, LearnedPolicy, make_scaler
-from hoapcom.app.checkpoints import read_init_source
+from hoapcom.app.checkpoints import SeedState, read_init_source
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import Report
 from hoapcom.app.in_process_seed import episode_done, train_in_process
 from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import EVAL_COLUMNS, eval_row, finite_json, metrics_row
-from hoapcom.app.seed_loop import SeedState, Step
+from hoapcom.app.seed_loop import Step
 from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import ActorCritic, CheckpointError, DivergenceError
 

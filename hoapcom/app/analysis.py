@@ -4,12 +4,21 @@ episodes to converge, per-seed series."""
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["CONVERGENCE_DEFINITION", "episodes_to_converge", "moving_average", "seed_curves"]
+__all__ = [
+    "CONVERGENCE_DEFINITION",
+    "Convergence",
+    "convergence",
+    "episodes_to_converge",
+    "moving_average",
+    "seed_curves",
+]
 
 CONVERGENCE_DEFINITION = (
     "first episode (1-based count) at which the trailing {window}-episode moving average of the "
@@ -92,3 +101,27 @@ def seed_curves(
         d = by_seed[s]
         arr[i] = [d.get(e, math.nan) for e in range(n)]
     return seeds, arr
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """A run's convergence numbers (:func:`convergence`)."""
+
+    episodes: int | None  # of the mean curve over seeds
+    per_seed: dict[str, int | None]  # of each seed's curve
+    last_window_mean: float | None  # the seeds' last moving-average values, averaged
+
+
+def convergence(
+    curves: Mapping[str, Sequence[float]], window: int = 50, fraction: float = 0.95
+) -> Convergence:
+    """:func:`episodes_to_converge` of the mean curve and of each seed's (cut to the shortest
+    seed's length for the mean), and the seeds' mean final moving average."""
+    n = min((len(c) for c in curves.values()), default=0)
+    mean_curve = np.nanmean(np.array([list(c)[:n] for c in curves.values()]), axis=0)
+    final_ma = [float(moving_average(c, window)[-1]) for c in curves.values() if len(c)]
+    return Convergence(
+        episodes=episodes_to_converge(mean_curve, window, fraction),
+        per_seed={s: episodes_to_converge(c, window, fraction) for s, c in curves.items()},
+        last_window_mean=statistics.fmean(final_ma) if final_ma else None,
+    )

@@ -12,15 +12,20 @@ A seed checkpoint is a :func:`hoapcom.learn.save_checkpoint` payload (pickle-fre
     best_play            an episodic learner's best standing play so far (or None)
     train_wall_seconds   wall time of the training so far
     written              when
+
+The seed loop keeps a training seed's part of it as a :class:`SeedState`, read with
+:func:`load_seed_state` (or fresh, with the checks that no checkpoint went missing) and
+written with :func:`save_seed_state`; the resume checks (:func:`check_checkpoint`,
+:func:`read_init_source`) are here too.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -31,6 +36,7 @@ from hoapcom.app.run_folder import (
     RunFolder,
     checkpoint_path,
     seed_dir,
+    table_rows,
 )
 from hoapcom.learn import (
     ActorCritic,
@@ -154,6 +160,87 @@ def write_seed_checkpoint(path: Path, payload: dict[str, Any]) -> None:
     save_checkpoint(path, payload)
 
 
+@dataclass
+class SeedState:
+    """What a seed checkpoint holds besides the run config and the callbacks' states."""
+
+    learner: Any  # an ActorCritic or an EpisodicLearner
+    rows: list[list[Any]] = field(default_factory=list)  # metrics.csv rows
+    evals: list[list[Any]] = field(default_factory=list)  # evals.csv rows
+    wall: float = 0.0  # training wall time [s]
+    eval_learners: list[dict[str, Any] | None] = field(default_factory=list)  # actor-critic
+    payload: dict[str, Any] = field(default_factory=dict)  # the checkpoint read (fresh: {})
+
+    @property
+    def episodes(self) -> int:
+        """Training episodes played so far."""
+        learner = self.learner
+        return int(learner.episode if hasattr(learner, "episode") else learner.episodes)
+
+
+class Restorer(Protocol):
+    """What :func:`load_seed_state` asks of a learner kind (a
+    :class:`hoapcom.app.seed_loop.SeedStrategy` is one)."""
+
+    def new_learner(self, config: RunConfig, seed: int) -> Any:
+        """A fresh learner for the seed."""
+
+    def restore(self, path: Path, state: SeedState) -> None:
+        """Check a read checkpoint's tables against its learner and keep what the kind needs
+        of it; a CheckpointError names the file and the fix."""
+
+
+def load_seed_state(
+    out: Path, config: RunConfig, seed: int, strategy: Restorer, learner_type: type
+) -> SeedState:
+    """The seed's state from its checkpoint, or a fresh one (none written yet)."""
+    path = checkpoint_path(out, seed)
+    if not path.exists():
+        check_missing_checkpoint(out, config, seed)
+        return SeedState(strategy.new_learner(config, seed))
+    ck = read_seed_checkpoint(path)
+    check_checkpoint(ck, config, seed)
+    learner = ck.learner()
+    if not isinstance(learner, learner_type):
+        raise CheckpointError(
+            f"checkpoint {path} holds a {type(learner).__name__}, not a {learner_type.__name__}: "
+            f"delete {path.parent} to retrain seed {seed}, or resume with its own config"
+        )
+    try:
+        state = SeedState(
+            learner,
+            table_rows(ck.payload["metrics"], METRICS_COLUMNS),
+            table_rows(ck.payload["evals"], EVAL_COLUMNS),
+            float(ck.payload["train_wall_seconds"]),
+            payload=ck.payload,
+        )
+        strategy.restore(path, state)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
+            f"{seed}, or restore the file"
+        ) from None
+    return state
+
+
+def save_seed_state(
+    out: Path, config: RunConfig, seed: int, state: SeedState, kept: dict[str, Any]
+) -> None:
+    """Write the seed's checkpoint: its state and, under their keys, what its callbacks keep
+    (a None is not written)."""
+    payload = seed_payload(
+        config,
+        seed,
+        state.learner.state_dict(),
+        state.rows,
+        state.evals,
+        state.eval_learners,
+        state.wall,
+    )
+    payload.update({k: v for k, v in kept.items() if v is not None})
+    write_seed_checkpoint(checkpoint_path(out, seed), payload)
+
+
 def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
     """The checkpoint must belong to this seed and this run's learning configuration."""
     if ck.seed != seed:
@@ -164,7 +251,24 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
     diffs = config.result_differences(ck.config)
     later = [d for d in diffs if d in LATER_FIELDS]
     if later:
-        _check_later_fields(ck, config, later)
+        # The restart settings may change while the seed has made no restart and has not
+        # trained past the new one (its generations so far are then those of a run with the
+        # new settings).
+        learner = ck.learner()
+        done = getattr(learner, "restarts", [])
+        at = config.learner.restart_generation
+        if done:
+            raise CheckpointError(
+                f"{ck.path} was trained with a different configuration ({', '.join(later)}) and "
+                f"has already restarted at generation {done[0]}: resume with the run's own "
+                "restart settings, or train into a new --out folder"
+            )
+        if at and learner.generation > at:
+            raise CheckpointError(
+                f"{ck.path}: learner.restart_episodes = {config.learner.restart_episodes} lies "
+                f"before the {ck.episode} episodes seed {ck.seed} has trained: a restart can "
+                f"only be added at {ck.episode} episodes or later"
+            )
         diffs = [d for d in diffs if d not in LATER_FIELDS]
     if diffs:
         raise CheckpointError(
@@ -175,26 +279,6 @@ def check_checkpoint(ck: SeedCheckpoint, config: RunConfig, seed: int) -> None:
         raise CheckpointError(
             f"seed {seed} has already trained {ck.episode} episodes, more than run.episodes = "
             f"{config.episodes}: resume with --episodes {ck.episode} or more"
-        )
-
-
-def _check_later_fields(ck: SeedCheckpoint, config: RunConfig, later: list[str]) -> None:
-    """The restart settings may change while the seed has made no restart and has not trained
-    past the new one (its generations so far are then those of a run with the new settings)."""
-    learner = ck.learner()
-    done = getattr(learner, "restarts", [])
-    at = config.learner.restart_generation
-    if done:
-        raise CheckpointError(
-            f"{ck.path} was trained with a different configuration ({', '.join(later)}) and has "
-            f"already restarted at generation {done[0]}: resume with the run's own restart "
-            "settings, or train into a new --out folder"
-        )
-    if at and learner.generation > at:
-        raise CheckpointError(
-            f"{ck.path}: learner.restart_episodes = {config.learner.restart_episodes} lies "
-            f"before the {ck.episode} episodes seed {ck.seed} has trained: a restart can only "
-            f"be added at {ck.episode} episodes or later"
         )
 
 

@@ -223,6 +223,11 @@ class RunConfig(Config):
         (:func:`hoapcom.app.run_folder.same_play_settings`)."""
         return {"world": self.world.to_dict(), "task": self.task.to_dict()}
 
+    def baseline_settings(self) -> dict[str, Any]:
+        """:meth:`play_settings` and the balance controller's: what baseline.json stores beside
+        the hold play's outcome (:meth:`hoapcom.app.run_folder.RunFolder.baseline_current`)."""
+        return {**self.play_settings(), "balance": self.to_dict()["balance"]}
+
     # ------------------------------------------------------------------------------ dicts
     def run_dict(self) -> dict[str, Any]:
         """The ``[run]`` section: the run's own fields as JSON values.

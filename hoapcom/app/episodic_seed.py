@@ -39,7 +39,7 @@ import numpy as np
 
 from hoapcom.app import robust
 from hoapcom.app.best_play import BestPlayRecord
-from hoapcom.app.checkpoints import read_init_source
+from hoapcom.app.checkpoints import SeedState, load_seed_state, read_init_source
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import GenerationDone, Report
 from hoapcom.app.rollouts import Entry, InProcessExecutor, Play, RolloutExecutor
@@ -48,13 +48,10 @@ from hoapcom.app.seed_loop import (
     Batches,
     PlayedPolicy,
     SeedCallback,
-    SeedState,
     Step,
     finish_seed,
-    load_seed_state,
     run_seed,
     seed_folder,
-    write_final_eval,
 )
 from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner
@@ -113,35 +110,6 @@ def seed_done(out: Path, config: RunConfig, seed: int, episode: int) -> bool:
     """Whether the final evaluation and every selection are written for this episode count."""
     return loop_seed_done(
         out, config, seed, episode, paper_rule=paper_rule_config(config) is not None
-    )
-
-
-def _final_eval(
-    out: Path,
-    config: RunConfig,
-    seed: int,
-    learner: EpisodicLearner,
-    executor: RolloutExecutor,
-    env_factory: Callable[[RunConfig], Any] | None,
-) -> None:
-    """The final mean under the run's rules (on the executor) and under the paper's."""
-    theta = np.array(learner.theta)
-    play = executor.play([theta])[0]
-    paper_rule = None
-    paper = paper_rule_config(config)
-    if paper is not None:
-        ex = InProcessExecutor(paper, env_factory)
-        try:
-            p = ex.play([theta])[0]
-        finally:
-            ex.close()
-        paper_rule = {
-            "task_changes": dict(PAPER_RULE),
-            "outcome": p.outcome,
-            "trajectory": p.trajectory,
-        }
-    write_final_eval(
-        out, config, seed, learner.episodes, (play.outcome, play.trajectory), paper_rule
     )
 
 
@@ -285,15 +253,27 @@ def evaluate_seed(
 ) -> None:
     """The final evaluation and the selections of a trained seed (from its checkpoint), played
     on ``executor`` when it plays by the run's own rules, else in this process."""
+    paper = paper_rule_config(config)
+    # the reported plays follow the run's own rules (the candidates' may differ)
+    same_rules = training_config(config) is config
     with seed_folder(out, seed):
         st = _load(out, config, seed)
-        # the reported plays follow the run's own rules (the candidates' may differ)
-        same_rules = training_config(config) is config
         rules = executor if same_rules else InProcessExecutor(config, env_factory)
+        # the paper's rule: played in this process (the env is built at its first play)
+        paper_rules = None if paper is None else InProcessExecutor(paper, env_factory)
 
         def play_deterministic(policy: Any) -> tuple[dict[str, Any], dict[str, list[Any]]]:
             p = rules.play([np.asarray(policy.theta)])[0]
             return p.outcome, p.trajectory
+
+        def play_paper_rule(policy: Any) -> dict[str, Any]:
+            assert paper_rules is not None
+            p = paper_rules.play([np.asarray(policy.theta)])[0]
+            return {
+                "task_changes": dict(PAPER_RULE),
+                "outcome": p.outcome,
+                "trajectory": p.trajectory,
+            }
 
         try:
             finish_seed(
@@ -302,10 +282,12 @@ def evaluate_seed(
                 seed,
                 st,
                 play_deterministic,
-                final=lambda: _final_eval(out, config, seed, st.learner, rules, env_factory),
-                paper_rule=paper_rule_config(config) is not None,
+                final_policy=st.learner,
+                paper_rule=None if paper_rules is None else play_paper_rule,
                 best_play=BestPlayRecord.from_checkpoint(st.payload).state(),
             )
         finally:
             if rules is not executor:
                 rules.close()
+            if paper_rules is not None:
+                paper_rules.close()

@@ -12,18 +12,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from hoapcom.app.checkpoints import SeedState, load_seed_state
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import EpisodeDone, Report
 from hoapcom.app.run_folder import METRICS_COLUMNS
 from hoapcom.app.seed_loop import (
-    SeedState,
     consume,
     finish_seed,
-    load_seed_state,
     run_seed,
     seed_done,
     seed_folder,
-    write_final_eval,
 )
 
 __all__ = ["episode_done", "train_in_process"]
@@ -92,9 +90,7 @@ def train_in_process(
                 seed,
                 st,
                 strategy.play_deterministic,
-                final=lambda: write_final_eval(
-                    out, config, seed, st.episodes, strategy.play_deterministic(final_policy(st))
-                ),
+                final_policy=final_policy(st),
                 evaluate=evaluate,
             )
     finally:

@@ -55,7 +55,7 @@ class Job:
     kind: str  # "seed" or "baseline"
     seed: int | None
     out: str
-    config: dict[str, Any]  # RunConfig.to_dict()
+    config: RunConfig
     evaluate: bool = True
     parent_pid: int | None = None  # set in subprocesses: exit if the parent dies
     env_factory: EnvFactory | None = None
@@ -75,7 +75,7 @@ def play_baseline(job: Job, report: Report) -> None:
     """The hold baseline (deterministic, shared by all seeds) into OUT/baseline.json."""
     from hoapcom.sim.policies import HoldPolicy
 
-    config = RunConfig.from_dict(job.config, where="run config")
+    config = job.config
     env = job.make_env(config)
     try:
         o, traj = play(env, HoldPolicy())
@@ -88,8 +88,7 @@ def play_baseline(job: Job, report: Report) -> None:
                 "policy": "hold",
                 "outcome": o,
                 "trajectory": traj,
-                **config.play_settings(),
-                "balance": config.to_dict()["balance"],
+                **config.baseline_settings(),
             }
         ),
     )
@@ -102,7 +101,7 @@ def run_job(job: Job, report: Report) -> SeedFailure | None:
         return run_guarded(None, Path(job.out), lambda: play_baseline(job, report))
 
     def work() -> None:
-        config = RunConfig.from_dict(job.config, where="run config")
+        config = job.config
         if config.learner.rl:  # Stable-Baselines3's PPO or SAC (the [rl] extra)
             from hoapcom.app.sb3_seed import train_sb3_seed
 
@@ -274,7 +273,8 @@ def run_episodic(
     if not seeds:
         return failures
     # the candidates' rules (a tilt-constrained run plays them without the heel rule)
-    executor = make_executor(training_config(config), workers, env_factory)
+    rules = training_config(config)
+    executor = make_executor(rules, workers, env_factory)
     try:
         trained = _train_seeds(seeds, config, executor, report, on_generation, seeds_at_once)
         failures += [f for f in trained.values() if f is not None]

@@ -173,8 +173,8 @@ def _first_line(exc: BaseException) -> str:
 class _RolloutActor:
     """One Ray actor: one PunchEnv built at start (the local pool's player), plays thetas."""
 
-    def __init__(self, config: dict[str, Any], env_factory: EnvFactory | None) -> None:
-        self._player = Player(RunConfig.from_dict(config, where="run config"), env_factory)
+    def __init__(self, config: RunConfig, env_factory: EnvFactory | None) -> None:
+        self._player = Player(config, env_factory)
 
     def play(self, entry: Entry) -> Play:
         return self._player.play(as_entry(entry))
@@ -207,7 +207,7 @@ class RayExecutor(BatchExecutor):
         self.workers = min(int(workers), cpus)
         self._ray = ray
         self._log = log
-        self._config = config.to_dict()
+        self._config = config
         self._factory = env_factory
         self._cls = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(_RolloutActor)
         self._token = uuid.uuid4().hex[:8]
@@ -373,7 +373,7 @@ def _stage_files(job: Job) -> dict[str, bytes]:
 
 def _stage_init(job: Job) -> tuple[str, bytes] | None:
     """The run.init_from checkpoint a fresh seed starts from (read on the driver)."""
-    config = RunConfig.from_dict(job.config, where="run config")
+    config = job.config
     if job.kind != "seed" or not config.init_from:
         return None
     seed = int(job.seed)  # type: ignore[arg-type]

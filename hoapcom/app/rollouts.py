@@ -269,11 +269,11 @@ def _watch_parent(parent: int) -> None:
         time.sleep(1.0)
 
 
-def _init_worker(config: dict[str, Any], env_factory: EnvFactory | None, parent: int) -> None:
+def _init_worker(config: RunConfig, env_factory: EnvFactory | None, parent: int) -> None:
     global _WORKER
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver coordinates Ctrl-C
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-    _WORKER = Player(RunConfig.from_dict(config, where="run config"), env_factory)
+    _WORKER = Player(config, env_factory)
 
 
 def _play_in_worker(entry: Entry) -> Play:
@@ -302,7 +302,7 @@ class ProcessExecutor(BatchExecutor):
             max_workers=self.workers,
             mp_context=mp.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(config.to_dict(), env_factory, os.getpid()),
+            initargs=(config, env_factory, os.getpid()),
         )
         self._batches: dict[int, list[Future]] = {}
 

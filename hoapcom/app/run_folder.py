@@ -262,6 +262,16 @@ class RunFolder:
     def summary(self) -> dict[str, Any]:
         return dict(_read_json(self.summary_json))
 
+    def baseline_current(self, settings: dict[str, Any]) -> bool:
+        """Whether baseline.json is there and was played with ``settings``
+        (``RunConfig.baseline_settings()``: the world, the task and the balance controller)."""
+        try:
+            d = json.loads(self.baseline_json.read_text())
+        except (OSError, ValueError):
+            return False
+        want = json.loads(json.dumps(settings["balance"]))
+        return isinstance(d, dict) and same_play_settings(d, settings) and d.get("balance") == want
+
     def baseline_momentum(self) -> float | None:
         """The hold baseline's momentum [kg m/s] (None: not played yet)."""
         if not self.baseline_json.is_file():

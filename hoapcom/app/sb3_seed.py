@@ -43,6 +43,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
+from hoapcom.app.checkpoints import SeedState
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import EpisodeDone, Report
 from hoapcom.app.in_process_seed import episode_done, train_in_process
@@ -50,7 +51,7 @@ from hoapcom.app.rollouts import Entry, Play, play
 from hoapcom.app.run_folder import eval_row, finite_json, metrics_row, plain_values
 from hoapcom.app.sb3_env import Sb3Policy, action_log, make_gym_env, new_model
 from hoapcom.app.sb3_state import Sb3Learner, model_from_state, policy_from_state
-from hoapcom.app.seed_loop import SeedState, Step
+from hoapcom.app.seed_loop import Step
 from hoapcom.learn import CheckpointError
 
 __all__ = ["Sb3Strategy", "train_sb3_seed"]

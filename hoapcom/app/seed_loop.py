@@ -33,13 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from hoapcom.app.checkpoints import (
-    check_checkpoint,
-    check_missing_checkpoint,
-    read_seed_checkpoint,
-    seed_payload,
-    write_seed_checkpoint,
-)
+from hoapcom.app.checkpoints import Restorer, SeedState, load_seed_state, save_seed_state
 from hoapcom.app.config import RunConfig
 from hoapcom.app.events import ProgressEvent, Report, SeedStarted
 from hoapcom.app.rollouts import Entry, Play
@@ -47,31 +41,26 @@ from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
     RunFolder,
-    checkpoint_path,
     csv_text,
     finite_json,
     flock,
     fmt_cell,
     read_play_record,
     seed_dir,
-    table_rows,
     write_json_atomic,
     write_text_atomic,
 )
 from hoapcom.app.selections import PlayFn, SeedRecord, selections_done, write_selections
-from hoapcom.learn import CheckpointError
 
 __all__ = [
     "Batches",
     "PlayedPolicy",
     "SeedCallback",
-    "SeedState",
     "SeedStrategy",
     "Step",
     "consume",
     "final_eval_done",
     "finish_seed",
-    "load_seed_state",
     "run_seed",
     "seed_done",
     "seed_folder",
@@ -81,24 +70,6 @@ __all__ = [
 #: a seed's training as a generator: yields the batches of weight vectors it wants played, is
 #: sent their plays in the same order
 Batches = Generator[list[Entry], list[Play], None]
-
-
-@dataclass
-class SeedState:
-    """What a seed checkpoint holds besides the run config and the callbacks' states."""
-
-    learner: Any  # an ActorCritic or an EpisodicLearner
-    rows: list[list[Any]] = field(default_factory=list)  # metrics.csv rows
-    evals: list[list[Any]] = field(default_factory=list)  # evals.csv rows
-    wall: float = 0.0  # training wall time [s]
-    eval_learners: list[dict[str, Any] | None] = field(default_factory=list)  # actor-critic
-    payload: dict[str, Any] = field(default_factory=dict)  # the checkpoint read (fresh: {})
-
-    @property
-    def episodes(self) -> int:
-        """Training episodes played so far."""
-        learner = self.learner
-        return int(learner.episode if hasattr(learner, "episode") else learner.episodes)
 
 
 @dataclass(frozen=True)
@@ -135,15 +106,9 @@ class SeedCallback(Protocol):
         """What to keep in the checkpoint (None: nothing)."""
 
 
-class SeedStrategy(Protocol):
-    """A learner kind's part of the seed loop."""
-
-    def new_learner(self, config: RunConfig, seed: int) -> Any:
-        """A fresh learner for the seed."""
-
-    def restore(self, path: Path, state: SeedState) -> None:
-        """Check a read checkpoint's tables against its learner and keep what the kind needs
-        of it; a CheckpointError names the file and the fix."""
+class SeedStrategy(Restorer, Protocol):
+    """A learner kind's part of the seed loop (its fresh learner and a checkpoint's restore
+    are :class:`hoapcom.app.checkpoints.Restorer`'s)."""
 
     def done(self, state: SeedState) -> bool:
         """Whether the seed has trained all its episodes."""
@@ -164,39 +129,6 @@ def seed_folder(out: Path, seed: int) -> Iterator[Path]:
         yield sdir
 
 
-def load_seed_state(
-    out: Path, config: RunConfig, seed: int, strategy: SeedStrategy, learner_type: type
-) -> SeedState:
-    """The seed's state from its checkpoint, or a fresh one (none written yet)."""
-    path = checkpoint_path(out, seed)
-    if not path.exists():
-        check_missing_checkpoint(out, config, seed)
-        return SeedState(strategy.new_learner(config, seed))
-    ck = read_seed_checkpoint(path)
-    check_checkpoint(ck, config, seed)
-    learner = ck.learner()
-    if not isinstance(learner, learner_type):
-        raise CheckpointError(
-            f"checkpoint {path} holds a {type(learner).__name__}, not a {learner_type.__name__}: "
-            f"delete {path.parent} to retrain seed {seed}, or resume with its own config"
-        )
-    try:
-        state = SeedState(
-            learner,
-            table_rows(ck.payload["metrics"], METRICS_COLUMNS),
-            table_rows(ck.payload["evals"], EVAL_COLUMNS),
-            float(ck.payload["train_wall_seconds"]),
-            payload=ck.payload,
-        )
-        strategy.restore(path, state)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(
-            f"checkpoint {path} cannot be read ({exc!r}): delete {path.parent} to retrain seed "
-            f"{seed}, or restore the file"
-        ) from None
-    return state
-
-
 def _append(path: Path, rows: list[list[Any]]) -> None:
     if not rows:
         return
@@ -204,19 +136,6 @@ def _append(path: Path, rows: list[list[Any]]) -> None:
         w = csv.writer(f, lineterminator="\n")
         for r in rows:
             w.writerow([fmt_cell(v) for v in r])
-
-
-def _save(
-    out: Path, config: RunConfig, seed: int, st: SeedState, callbacks: list[SeedCallback]
-) -> None:
-    payload = seed_payload(
-        config, seed, st.learner.state_dict(), st.rows, st.evals, st.eval_learners, st.wall
-    )
-    for cb in callbacks:
-        kept = cb.state()
-        if kept is not None:
-            payload[cb.key] = kept
-    write_seed_checkpoint(checkpoint_path(out, seed), payload)
 
 
 def run_seed(
@@ -260,7 +179,8 @@ def run_seed(
             for cb in kept:
                 cb.on_step(step)
             if strategy.checkpoint_due(st, step):
-                _save(out, config, seed, st, kept)
+                kept_states = {cb.key: cb.state() for cb in kept}
+                save_seed_state(out, config, seed, st, kept_states)
             _append(own.metrics_csv, step.rows)
             _append(own.evals_csv, step.evals)
             for event in step.events:
@@ -326,17 +246,21 @@ def finish_seed(
     st: SeedState,
     play: PlayFn,
     *,
-    final: Callable[[], None],
+    final_policy: Any,
     evaluate: bool = True,
-    paper_rule: bool = False,
+    paper_rule: Callable[[Any], dict[str, Any]] | None = None,
     best_play: dict[str, Any] | None = None,
 ) -> None:
-    """A trained seed's end: ``final()`` writes its final evaluation (with ``evaluate``, if it
-    is not there yet; ``paper_rule``: it holds the play under the paper's rule too), then the
+    """A trained seed's end: with ``evaluate``, ``play(final_policy)`` becomes its final
+    evaluation (if it is not there yet), with ``paper_rule(final_policy)`` (the play under the
+    paper's rule, as final_eval.json's ``paper_rule`` record) beside it when given; then the
     run's selections get the seed (without ``evaluate``: only those that play no episode);
     ``best_play``: the seed's best standing play, as :mod:`hoapcom.app.best_play` keeps it."""
-    if evaluate and not final_eval_done(out, config, seed, st.episodes, paper_rule=paper_rule):
-        final()
+    paper = paper_rule is not None
+    if evaluate and not final_eval_done(out, config, seed, st.episodes, paper_rule=paper):
+        played = play(final_policy)
+        record = None if paper_rule is None else paper_rule(final_policy)
+        write_final_eval(out, config, seed, st.episodes, played, record)
     rec = SeedRecord(
         out,
         config,

@@ -5,23 +5,22 @@ from __future__ import annotations
 import json
 import math
 import statistics
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from hoapcom.app.analysis import CONVERGENCE_DEFINITION, episodes_to_converge, moving_average
+from hoapcom.app.analysis import CONVERGENCE_DEFINITION, convergence
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
     OUTCOME_KEYS,
+    RunFolder,
     checkpoint_path,
     finite_json,
     machine_info,
     read_sittings,
-    seed_dir,
     table_rows,
 )
 from hoapcom.app.selections import selection_summaries
@@ -35,34 +34,46 @@ PAPER = {
 }
 
 
+@dataclass(frozen=True)
+class TrainedSeed:
+    """What the summary reads of one trained seed."""
+
+    rows: list[list[Any]]  # metrics.csv rows (the checkpoint's)
+    evals: list[list[Any]]  # evals.csv rows, then the final evaluation as one more row
+    wall: float  # training wall time [s]
+    final: dict[str, Any]  # the final policy's outcome
+    paper_rule: dict[str, Any] | None  # its outcome under the paper's rule, if played
+
+    @property
+    def curve(self) -> list[float]:
+        """The training episodes' ball momentum (NaN where none)."""
+        return [math.nan if r[3] is None else float(r[3]) for r in self.rows]
+
+
+def read_trained_seed(out: Path, seed: int) -> TrainedSeed:
+    """Seed ``seed``'s tables (from its checkpoint) and final evaluation."""
+    ck = read_seed_checkpoint(checkpoint_path(out, seed))
+    final = json.loads(RunFolder(out).seed(seed).final_eval_json.read_text())
+    evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
+    evals.append(_outcome_as_eval_row(seed, ck.episode, final["outcome"]))
+    return TrainedSeed(
+        rows=ck.payload["metrics"]["rows"],
+        evals=evals,
+        wall=float(ck.payload["train_wall_seconds"]),
+        final=final["outcome"],
+        paper_rule=final["paper_rule"]["outcome"] if "paper_rule" in final else None,
+    )
+
+
 def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     """summary.json of a finished run (every seed trained and evaluated)."""
     baseline = json.loads((out / "baseline.json").read_text())["outcome"]
     b = baseline["momentum"]
-    learned: dict[int, dict[str, Any]] = {}
-    all_rows: list[list[Any]] = []
-    train_wall = 0.0
-    curves = []
-    evals: dict[int, list[list[Any]]] = {}
-    paper_rule: dict[int, dict[str, Any]] = {}
-    for s in config.seeds:
-        ck = read_seed_checkpoint(checkpoint_path(out, s))
-        rows = ck.payload["metrics"]["rows"]
-        evals[s] = table_rows(ck.payload["evals"], EVAL_COLUMNS)
-        all_rows += rows
-        train_wall += float(ck.payload["train_wall_seconds"])
-        curves.append([math.nan if r[3] is None else float(r[3]) for r in rows])
-        final = json.loads((seed_dir(out, s) / "final_eval.json").read_text())
-        learned[s] = final["outcome"]
-        evals[s].append(_outcome_as_eval_row(s, ck.episode, final["outcome"]))
-        if "paper_rule" in final:
-            paper_rule[s] = final["paper_rule"]["outcome"]
-    n = min(len(c) for c in curves)
-    mean_curve = np.nanmean(np.array([c[:n] for c in curves]), axis=0)
-    w, frac = config.moving_average_window, config.converge_fraction
-    per_seed_conv = {
-        str(s): episodes_to_converge(c, w, frac) for s, c in zip(config.seeds, curves, strict=True)
-    }
+    seeds = {s: read_trained_seed(out, s) for s in config.seeds}
+    learned = {s: t.final for s, t in seeds.items()}
+    paper_rule = {s: t.paper_rule for s, t in seeds.items() if t.paper_rule is not None}
+    all_rows = [r for t in seeds.values() for r in t.rows]
+    train_wall = sum(t.wall for t in seeds.values())
     moms = [float(learned[s]["momentum"]) for s in config.seeds]
     mean = statistics.fmean(moms)
     std = statistics.pstdev(moms) if len(moms) > 1 else 0.0
@@ -73,89 +84,82 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     late = falls_after_last_step(all_rows, config)
     sittings = read_sittings(out)
     wall_total = sum(float(s.get("elapsed_seconds", 0.0)) for s in sittings)
-    final_ma = [float(moving_average(c, w)[-1]) for c in curves if c]
-    return finite_json(
-        {
-            "learner": config.learner.kind,
-            "baseline_momentum": b,
-            "learned_momentum_mean": mean,
-            "learned_momentum_std": std,
-            "learned_momentum_std_definition": "population std (ddof=0) over seeds",
-            "learned_momentum_per_seed": {
-                str(s): m for s, m in zip(config.seeds, moms, strict=True)
-            },
-            "ratio": mean / b if b else None,
-            "episodes_to_converge": episodes_to_converge(mean_curve, w, frac),
-            "episodes_to_converge_per_seed": per_seed_conv,
-            "episodes_to_converge_definition": CONVERGENCE_DEFINITION.format(
-                window=w, fraction=frac
+    to_ratio = {
+        f"{r:.1f}": {str(s): episodes_to_ratio(t.evals, b, r) for s, t in seeds.items()}
+        for r in RATIO_MILESTONES
+    }
+    paper = paper_rule_summary(paper_rule, config.seeds, b) if paper_rule else None
+    w, frac = config.moving_average_window, config.converge_fraction
+    conv = convergence({str(s): t.curve for s, t in seeds.items()}, w, frac)
+    selections = selection_summaries(out, config, b)
+    summary = {
+        "learner": config.learner.kind,
+        "baseline_momentum": b,
+        "learned_momentum_mean": mean,
+        "learned_momentum_std": std,
+        "learned_momentum_std_definition": "population std (ddof=0) over seeds",
+        "learned_momentum_per_seed": {str(s): m for s, m in zip(config.seeds, moms, strict=True)},
+        "ratio": mean / b if b else None,
+        "episodes_to_converge": conv.episodes,
+        "episodes_to_converge_per_seed": conv.per_seed,
+        "episodes_to_converge_definition": CONVERGENCE_DEFINITION.format(window=w, fraction=frac),
+        "training_momentum_last_window_mean": conv.last_window_mean,
+        "fall_share": falls / n_ep if n_ep else None,
+        "jump_share": jumps / n_ep if n_ep else None,
+        "fall_or_jump_share": both / n_ep if n_ep else None,
+        "fall_or_jump_share_definition": "share of all training episodes (all seeds) ended "
+        "by a fall or by both feet off the ground (reward -5)",
+        "fall_or_jump_after_last_step_share": late / n_ep if n_ep else None,
+        "fall_or_jump_after_last_step_share_definition": "share of all training episodes "
+        "ended by a fall or a jump with every learning step played (n_steps = "
+        "(task.episode_length - task.policy_start) / task.learning_dt): in the stand after the "
+        "episode (task.recovery_time > 0) or within the last learning step",
+        "final_policy_falls": sum(bool(o["fell"]) for o in learned.values()),
+        "final_policy_jumps": sum(bool(o["jumped"]) for o in learned.values()),
+        "final_policy_zmp_margin_min": min(
+            (o["zmp_margin_min"] for o in learned.values() if o["zmp_margin_min"] is not None),
+            default=None,
+        ),
+        "final_policy_foot_tilt_max_deg": max(
+            (
+                o["foot_tilt_max_deg"]
+                for o in learned.values()
+                if o["foot_tilt_max_deg"] is not None
             ),
-            "training_momentum_last_window_mean": statistics.fmean(final_ma) if final_ma else None,
-            "fall_share": falls / n_ep if n_ep else None,
-            "jump_share": jumps / n_ep if n_ep else None,
-            "fall_or_jump_share": both / n_ep if n_ep else None,
-            "fall_or_jump_share_definition": "share of all training episodes (all seeds) ended "
-            "by a fall or by both feet off the ground (reward -5)",
-            "fall_or_jump_after_last_step_share": late / n_ep if n_ep else None,
-            "fall_or_jump_after_last_step_share_definition": "share of all training episodes "
-            "ended by a fall or a jump with every learning step played (n_steps = "
-            "(task.episode_length - task.policy_start) / task.learning_dt): in the stand after the "
-            "episode (task.recovery_time > 0) or within the last learning step",
-            "final_policy_falls": sum(bool(learned[s]["fell"]) for s in config.seeds),
-            "final_policy_jumps": sum(bool(learned[s]["jumped"]) for s in config.seeds),
-            "final_policy_zmp_margin_min": min(
-                (
-                    learned[s]["zmp_margin_min"]
-                    for s in config.seeds
-                    if learned[s]["zmp_margin_min"] is not None
-                ),
-                default=None,
-            ),
-            "final_policy_foot_tilt_max_deg": max(
-                (
-                    learned[s]["foot_tilt_max_deg"]
-                    for s in config.seeds
-                    if learned[s]["foot_tilt_max_deg"] is not None
-                ),
-                default=None,
-            ),
-            "final_policy_rule": {
-                "recovery_time": config.task.recovery_time,
-                "max_foot_tilt_deg": config.task.max_foot_tilt_deg,
-            },
-            "final_policy_paper_rule": paper_rule_summary(paper_rule, config.seeds, b)
-            if paper_rule
-            else None,
-            "episodes_to_ratio": {
-                f"{r:.1f}": {str(s): episodes_to_ratio(evals[s], b, r) for s in config.seeds}
-                for r in RATIO_MILESTONES
-            },
-            "episodes_to_ratio_definition": "per seed, the training episodes behind the first "
-            "deterministic play (evals.csv: an episodic learner's mean every generation, the "
-            "actor-critic's run.eval_every evaluations; then the final evaluation) whose "
-            "momentum reached this multiple of the hold baseline's without a fall or jump; "
-            "null if none did",
-            "evaluation_episodes": sum(len(v) for v in evals.values()),
-            **selection_summaries(out, config, b),
-            "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
-            "episodes": config.episodes,
-            "seeds": list(config.seeds),
-            "training_episodes_total": n_ep,
-            "train_wall_seconds": train_wall,
-            # the actor-critic trains one seed per process; an episodic learner's train_wall
-            # is the wall time of its generations on all workers together
-            "episodes_per_minute_per_process": 60.0 * n_ep / train_wall
-            if train_wall and not config.learner.episodic
-            else None,
-            "training_episodes_per_minute": 60.0 * n_ep / train_wall
-            if train_wall and config.learner.episodic
-            else None,
-            "wall_seconds": wall_total,
-            "sittings": len(sittings),
-            "machine": machine_info(),
-            "paper": PAPER,
-        }
-    )
+            default=None,
+        ),
+        "final_policy_rule": {
+            "recovery_time": config.task.recovery_time,
+            "max_foot_tilt_deg": config.task.max_foot_tilt_deg,
+        },
+        "final_policy_paper_rule": paper,
+        "episodes_to_ratio": to_ratio,
+        "episodes_to_ratio_definition": "per seed, the training episodes behind the first "
+        "deterministic play (evals.csv: an episodic learner's mean every generation, the "
+        "actor-critic's run.eval_every evaluations; then the final evaluation) whose "
+        "momentum reached this multiple of the hold baseline's without a fall or jump; "
+        "null if none did",
+        "evaluation_episodes": sum(len(t.evals) for t in seeds.values()),
+        **selections,
+        "baseline": {k: baseline.get(k) for k in OUTCOME_KEYS},
+        "episodes": config.episodes,
+        "seeds": list(config.seeds),
+        "training_episodes_total": n_ep,
+        "train_wall_seconds": train_wall,
+        # the actor-critic trains one seed per process; an episodic learner's train_wall
+        # is the wall time of its generations on all workers together
+        "episodes_per_minute_per_process": 60.0 * n_ep / train_wall
+        if train_wall and not config.learner.episodic
+        else None,
+        "training_episodes_per_minute": 60.0 * n_ep / train_wall
+        if train_wall and config.learner.episodic
+        else None,
+        "wall_seconds": wall_total,
+        "sittings": len(sittings),
+        "machine": machine_info(),
+        "paper": PAPER,
+    }
+    return finite_json(summary)
 
 
 #: summary.json's episodes_to_ratio: these multiples of the hold baseline's momentum

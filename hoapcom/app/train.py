@@ -84,6 +84,7 @@ from hoapcom.app.run_folder import (
     EXIT_DIVERGED,
     EXIT_USAGE,
     METRICS_COLUMNS,
+    RunFolder,
     RunFolderError,
     TrainError,
     append_sitting,
@@ -91,7 +92,6 @@ from hoapcom.app.run_folder import (
     flock,
     machine_info,
     merge_metrics,
-    same_play_settings,
     seed_dir,
     write_json_atomic,
 )
@@ -220,18 +220,6 @@ def _seed_done(out: Path, config: RunConfig, seed: int, evaluate: bool) -> tuple
     return ck.episode, done
 
 
-def _baseline_done(out: Path, config: RunConfig) -> bool:
-    path = out / "baseline.json"
-    if not path.is_file():
-        return False
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    balance = json.loads(json.dumps(config.to_dict()["balance"]))
-    return same_play_settings(d, config.play_settings()) and d.get("balance") == balance
-
-
 def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[str]:
     from hoapcom.app.figures import make_run_figures
 
@@ -343,15 +331,14 @@ def run_training(
                 (out / ".lock").unlink()  # refused before anything was written: leave no trace
                 out.rmdir()
             raise
+        baseline_due = evaluate and not RunFolder(out).baseline_current(config.baseline_settings())
         write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
         jobs: list[Job] = []
 
         def job(kind: str, seed: int | None) -> Job:
-            return Job(
-                kind, seed, str(out), config.to_dict(), evaluate, None, env_factory, on_episode
-            )
+            return Job(kind, seed, str(out), config, evaluate, None, env_factory, on_episode)
 
-        if evaluate and not _baseline_done(out, config):
+        if baseline_due:
             jobs.append(job("baseline", None))
         jobs += [job("seed", s) for s in config.seeds if not status[s][1]]
         done_eps = sum(min(status[s][0], config.episodes_to_train) for s in config.seeds)

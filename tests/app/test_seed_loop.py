@@ -12,13 +12,13 @@ import pytest
 from hoapcom.learn import CheckpointError, EpisodicLearner, load_checkpoint
 
 from hoapcom.app.best_play import BestPlayRecord
-from hoapcom.app.checkpoints import read_seed_checkpoint
+from hoapcom.app.checkpoints import SeedState, load_seed_state, read_seed_checkpoint
 from hoapcom.app.config import RunConfig
 from hoapcom.app.episodic_seed import seed_generations
 from hoapcom.app.events import GenerationDone, ProgressEvent, SeedStarted
 from hoapcom.app.rollouts import Play
 from hoapcom.app.run_folder import EVAL_COLUMNS, read_metrics
-from hoapcom.app.seed_loop import PlayedPolicy, SeedState, Step, consume, load_seed_state
+from hoapcom.app.seed_loop import PlayedPolicy, Step, consume
 from hoapcom.app.sources import load_run_config
 
 POP, GENS = 4, 3
