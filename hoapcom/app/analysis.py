@@ -117,7 +117,9 @@ def convergence(
 ) -> Convergence:
     """:func:`episodes_to_converge` of the mean curve and of each seed's (cut to the shortest
     seed's length for the mean), and the seeds' mean final moving average."""
-    n = min((len(c) for c in curves.values()), default=0)
+    if not curves:
+        return Convergence(None, {}, None)
+    n = min(len(c) for c in curves.values())
     mean_curve = np.nanmean(np.array([list(c)[:n] for c in curves.values()]), axis=0)
     final_ma = [float(moving_average(c, window)[-1]) for c in curves.values() if len(c)]
     return Convergence(

@@ -44,3 +44,24 @@ def test_play_records_of_both_layouts_are_recognised() -> None:
     assert same_play_settings(old, c.play_settings())
     other = c.replace(task=c.task.replace(recovery_time=0.5)).play_settings()
     assert not same_play_settings(new, other) and not same_play_settings(old, other)
+
+
+def test_baseline_is_current_only_for_the_settings_it_was_played_with(tmp_path) -> None:
+    """baseline.json is replayed when the world, the task or the balance controller changed;
+    a missing or unreadable file is not current."""
+    import json
+
+    from hoapcom.app.config import RunConfig
+    from hoapcom.app.run_folder import RunFolder
+
+    c = RunConfig()
+    folder = RunFolder(tmp_path)
+    assert not folder.baseline_current(c.baseline_settings())
+    folder.baseline_json.write_text("{not json")
+    assert not folder.baseline_current(c.baseline_settings())
+    folder.baseline_json.write_text(json.dumps({"outcome": {}, **c.baseline_settings()}))
+    assert folder.baseline_current(c.baseline_settings())
+    gains = c.replace(balance=c.balance.replace(k_hand=c.balance.k_hand * 2))
+    assert not folder.baseline_current(gains.baseline_settings())
+    floor = c.replace(world=c.world.replace(floor_stiffness=c.world.floor_stiffness / 2))
+    assert not folder.baseline_current(floor.baseline_settings())

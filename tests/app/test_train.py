@@ -434,6 +434,21 @@ def test_moving_average_and_episodes_to_converge() -> None:
     assert episodes_to_converge([], window=50) is None
 
 
+def test_convergence_of_a_run_is_that_of_its_mean_curve_and_of_each_seed() -> None:
+    from hoapcom.app.analysis import convergence, episodes_to_converge, moving_average
+
+    a = np.r_[np.full(100, 0.037), np.full(200, 0.085)]  # converges at 110 (window 10)
+    b = np.r_[np.full(150, 0.037), np.full(160, 0.085)]  # longer: the mean is cut to 300
+    conv = convergence({"0": a, "1": b}, window=10, fraction=0.95)
+    assert conv.per_seed == {"0": 110, "1": 160}
+    mean = 0.5 * (a + b[:300])
+    assert conv.episodes == episodes_to_converge(mean, 10, 0.95) == 160
+    last = 0.5 * (moving_average(a, 10)[-1] + moving_average(b, 10)[-1])
+    assert conv.last_window_mean == pytest.approx(last)
+    empty = convergence({}, window=10)
+    assert empty.episodes is None and empty.per_seed == {} and empty.last_window_mean is None
+
+
 class ToyEnv:
     """A tiny deterministic stand-in for PunchEnv: the CoM x integrates the action.
 
