@@ -44,10 +44,13 @@ def main(argv: list[str] | None = None) -> int:
         push = f"{args.force} N for {args.push_time} s at t = {args.push_at} s"
         print(f"push: {push}, on the torso of a {robot.mass:.2f} kg robot")
         print("  t [s]   ZMP x, y [mm]   CoM x, y [mm]   CoM margin [mm]")
+        guard = ctl.arm_holds[0].copy()  # the fist in its guard position (torso frame)
+        guard[0] = task.punch_offset
+        fist = [(guard, np.zeros(3))]
         for k in range(int(round(args.duration / dt))):
             t = k * dt
-            # hold the CoM (policy None), the fist in its guard position
-            step = ctl.tick(None, task.punch_offset, 0.0, zmp)
+            # hold the CoM (policy None) and the fist
+            step = ctl.tick(None, fist, zmp)
             world.set_targets(step.q_target, step.q_dot)
             if args.push_at <= t < args.push_at + args.push_time:
                 world.apply_force((args.force, 0.0, 0.0), link=-1)  # torso, this tick

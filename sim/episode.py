@@ -246,7 +246,9 @@ class PunchEnv:
             fist, fist_v = cfg.fist_reference(t), cfg.fist_reference_velocity(t)
         else:  # the recovery stand: the fist stays where the episode left it
             fist, fist_v = cfg.fist_reference(cfg.episode_length), 0.0
-        step = ctl.tick(v_ref_x, fist, fist_v, self._zmp_last)
+        hold = ctl.arm_holds[0]
+        target = np.array([fist, hold[1], hold[2]])
+        step = ctl.tick(v_ref_x, [(target, np.array([fist_v, 0.0, 0.0]))], self._zmp_last)
         w.set_targets(step.q_target, step.q_dot)
         if self.disturbance is not None:
             self.disturbance(t, w)

@@ -7,8 +7,8 @@ Chain per control tick (period ``dt``):
    clamped to the support polygon.
 2. ZMP compensation (eq. 3-6): ``p_obj`` -> CoM offset ``dr`` and CoM velocity command.
 3. Redundancy resolution (eq. 12-15, 24; the QP of docs/method.md 3.5 by default): CoM velocity
-   relative to both feet plus feet kept flat (level 1), right-fist punch in the null space
-   (level 2).
+   relative to both feet plus feet kept flat (level 1), the arms' frame positions in the null
+   space (level 2: the paper's right-fist punch, or the frames a task names in ``arms``).
 4. Integrate ``q_dot`` into joint targets for the position servos (docs/method.md 3.6).
 
 The controller runs on its *reference model*: the joint targets it integrates, with both feet
@@ -22,6 +22,7 @@ compensation and for monitoring. This module imports no simulator.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -121,26 +122,46 @@ class TickOutput:
     p_obj: np.ndarray  # (2,) m, world
     com: np.ndarray  # (3,) m, world, reference model
     com_vel_cmd: np.ndarray  # (2,) m/s, world
-    fist_torso: np.ndarray  # (3,) m, fist position in the torso frame (model)
+    arm_positions: list[np.ndarray]  # (3,) m each: the arms' frames in the torso frame (model)
 
 
 class BalanceController:
     """Inverted-pendulum PID + ZMP compensation + redundancy resolution for one robot.
 
     ``reset(q0, feet_world)`` starts from joint angles ``q0`` with the left sole at ``lfoot``
-    (position (3,) m, rotation (3, 3)) in the world; ``tick(t, v_ref_x, fist_x, fist_x_dot)``
-    advances one period and returns the joint targets.
+    (position (3,) m, rotation (3, 3)) in the world; ``tick(v_ref_x, arm_targets)`` advances
+    one period and returns the joint targets.
+
+    ``arms`` are the frames whose positions, in the torso frame, the null space tracks (gain
+    ``k_hand``): by default the robot's punching hand (``robot.hand``). :attr:`arm_holds` are
+    their positions at :meth:`reset`; a tick's ``arm_targets`` gives each a target position and
+    velocity (None: every arm held where it was).
     """
 
-    def __init__(self, robot: Robot, dt: float, config: BalanceConfig | None = None) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        config: BalanceConfig | None = None,
+        arms: Sequence[str] | None = None,
+    ) -> None:
         if not (math.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt = {dt!r} s is out of range; allowed: finite, > 0 s")
+        self.arms = (robot.hand,) if arms is None else tuple(arms)
+        for frame in self.arms:
+            robot.frame_id(frame)  # an unknown frame: ConfigError with the known ones
+        if len(set(self.arms)) != len(self.arms):
+            raise ConfigError(f"arms = {self.arms!r}: each frame once")
+        if set(self.arms) & set(robot.feet):
+            raise ConfigError(
+                f"arms = {self.arms!r}: the soles {robot.feet} are held by the balance task"
+            )
         self.robot = robot
         self.dt = float(dt)
         self.config = cfg = config or BalanceConfig()
         self.solver = RedundancySolver(cfg.redundancy or RedundancyConfig.paper(robot))
         self.com_task = ComFeetTask(robot.feet, cfg.k_com, cfg.k_foot_rot)
-        self.fist_task = FramePositionTask(robot.hand, cfg.k_hand)
+        self.arm_tasks = [FramePositionTask(f, cfg.k_hand) for f in self.arms]
         self.pid = InvertedPendulumPid(cfg.pid, dt)
         self.comp = ZmpCompensator(cfg.compensation, dt, robot.mass)
         self.kin = Kinematics(robot)
@@ -150,8 +171,8 @@ class BalanceController:
         self._v_max = robot.v_max * cfg.velocity_limit_scale
         self._q = robot.standing.copy()
         self._q_dot = np.zeros(robot.n)
-        self._fist_ref = np.zeros(3)
-        self._fist_vel = np.zeros(3)
+        self.arm_holds: list[np.ndarray] = [np.zeros(3) for _ in self.arms]
+        self._still = np.zeros(3)
         self._com_target = np.zeros(3)
         self._v_ref = np.zeros(2)
         self._com_vel = np.zeros(2)
@@ -186,8 +207,7 @@ class BalanceController:
         self.pid.reset(com[:2], com[:2])
         self.comp.reset()
         self._com_vel[:] = 0.0
-        fist = self._R_wt.T @ self.kin.position(robot.hand)
-        self.fist_hold = fist.copy()  # y, z held; x from the punch reference
+        self.arm_holds = [self._R_wt.T @ self.kin.position(f) for f in self.arms]
         self.ticks = 0
 
     def _update_kin(self) -> None:
@@ -211,16 +231,23 @@ class BalanceController:
     def tick(
         self,
         v_ref_x: float | None,
-        fist_x: float,
-        fist_x_dot: float,
+        arm_targets: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
         p_meas: np.ndarray | None = None,
     ) -> TickOutput:
         """One control period.
 
         ``v_ref_x``: target CoM x velocity [m/s] (None: hold the initial CoM x, outer loop);
-        ``fist_x``, ``fist_x_dot``: right-fist x reference [m] and its rate [m/s], torso frame;
+        ``arm_targets``: per frame of :attr:`arms`, its target position (3,) m and velocity
+        (3,) m/s in the torso frame (None: each held at :attr:`arm_holds`);
         ``p_meas``: measured ZMP (2,) m world, for the optional compensation correction.
         """
+        if arm_targets is None:
+            arm_targets = [(hold, self._still) for hold in self.arm_holds]
+        elif len(arm_targets) != len(self.arm_tasks):
+            raise ConfigError(
+                f"{len(arm_targets)} arm targets for the {len(self.arm_tasks)} arms "
+                f"{self.arms}: give one (position, velocity) per arm"
+            )
         robot = self.robot
         kin = self.kin
         lf = robot.feet[0]
@@ -248,14 +275,12 @@ class BalanceController:
             torso_rotation=self._R_wt,
             foot_rotations_torso=self._R_foot_torso0,
         )
-        # 3. fist task in the torso frame: x from the punch reference, y and z held
-        self._fist_ref[0] = fist_x
-        self._fist_ref[1:] = self.fist_hold[1:]
-        self._fist_vel[0] = fist_x_dot
-        self.fist_task.set_target(self._fist_ref, self._fist_vel, self._R_wt)
-        fist = self.fist_task.position(kin)
+        # 3. the arms in the torso frame, in the null space
+        for task, (position, velocity) in zip(self.arm_tasks, arm_targets, strict=True):
+            task.set_target(position, velocity, self._R_wt)
+        arms = [task.position(kin) for task in self.arm_tasks]
         lb, ub = velocity_bounds(self._q, self._q_lo, self._q_hi, self.dt, self._v_max)
-        q_dot = self.solver.solve_tasks(kin, [self.com_task], [self.fist_task], lb=lb, ub=ub)
+        q_dot = self.solver.solve_tasks(kin, [self.com_task], self.arm_tasks, lb=lb, ub=ub)
         # 4. integrate into joint targets
         self._q_dot[:] = q_dot
         self._q += q_dot * self.dt
@@ -264,7 +289,7 @@ class BalanceController:
         # soles are fixed in the world, so the torso keeps its initial world orientation R_wt.
         self._update_kin()
         self.ticks += 1
-        return TickOutput(self._q, self._q_dot, np.array(p_obj), com, self._com_vel, fist)
+        return TickOutput(self._q, self._q_dot, np.array(p_obj), com, self._com_vel, arms)
 
     # -- state snapshots ------------------------------------------------------------------------
     _STATEFUL = ("pid", "comp")

@@ -101,9 +101,11 @@ def test_balance_controller_moves_the_com_and_keeps_the_soles(hoap2: Robot) -> N
     R_torso0 = np.eye(3)
     com0 = kin.com.copy()
     offsets, errors = [], []
+    fist = ctl.arm_holds[0].copy()
+    fist[0] = 0.21
     for k in range(200):
         v = 0.05 if k < 60 else None  # 0.3 s forward, then hold
-        out = ctl.tick(v, 0.21, 0.0)
+        out = ctl.tick(v, [(fist, np.zeros(3))])
         offsets.append(ctl.comp.offset[0])
         kin.update(out.q_target)  # the model, torso frame (the torso does not rotate)
         p_l = kin.position("l_sole")
@@ -121,3 +123,51 @@ def test_balance_controller_moves_the_com_and_keeps_the_soles(hoap2: Robot) -> N
     assert np.max(np.abs(np.array(errors))) < 5e-4
     assert max(offsets) > 0.005  # it did move forward ...
     assert abs(offsets[-1]) < 0.005  # ... and the hold outer loop brought it back
+
+
+def test_two_arms_in_the_null_space_each_follow_their_own_target(hoap2: Robot) -> None:
+    """With both fists as arms, a step in the left fist's target is followed at the gain
+    k_hand (a first-order decay, exp(-k t), checked on the model) while the right fist, held,
+    stays; the CoM task keeps the soles where they were."""
+    dt = 0.005
+    cfg = BalanceConfig()
+    ctl = BalanceController(hoap2, dt, cfg, arms=("r_fist", "l_fist"))
+    kin = Kinematics(hoap2)
+    kin.update(hoap2.standing)
+    ctl.reset(hoap2.standing, kin.position("l_sole"), kin.rotation("l_sole"))
+    right, left = (h.copy() for h in ctl.arm_holds)
+    step = np.array([0.01, 0.0, 0.0])  # 1 cm forward, torso frame
+    n = 40  # 0.2 s
+    for _ in range(n):
+        out = ctl.tick(None, [(right, np.zeros(3)), (left + step, np.zeros(3))])
+    r_now, l_now = out.arm_positions
+    # the discrete decay of the error e_k = e_0 (1 - k dt)^k; within 10 % (the model's own
+    # small CoM and arm coupling)
+    want = step[0] * (1.0 - (1.0 - cfg.k_hand * dt) ** n)
+    assert l_now[0] - left[0] == pytest.approx(want, rel=0.1)
+    assert np.linalg.norm(r_now - right) < 1e-3 * np.linalg.norm(step) * 10
+    kin.update(out.q_target)
+    lf0, rf0 = ctl.feet_world
+    origin = lf0 - kin.position("l_sole")
+    assert np.linalg.norm(origin + kin.position("r_sole") - rf0) < 1e-6
+
+
+def test_arms_are_checked_when_the_controller_is_built_and_ticked(hoap2: Robot) -> None:
+    from hoapcom.errors import ConfigError
+    from hoapcom.robot import FrameNotFound
+
+    with pytest.raises(FrameNotFound, match="no_such_frame"):
+        BalanceController(hoap2, 0.005, arms=("no_such_frame",))
+    with pytest.raises(ConfigError, match="each frame once"):
+        BalanceController(hoap2, 0.005, arms=("r_fist", "r_fist"))
+    with pytest.raises(ConfigError, match="held by the balance task"):
+        BalanceController(hoap2, 0.005, arms=("l_sole",))
+    ctl = BalanceController(hoap2, 0.005)
+    assert ctl.arms == (hoap2.hand,)
+    kin = Kinematics(hoap2)
+    kin.update(hoap2.standing)
+    ctl.reset(hoap2.standing, kin.position("l_sole"), kin.rotation("l_sole"))
+    with pytest.raises(ConfigError, match="2 arm targets for the 1 arms"):
+        ctl.tick(None, [(np.zeros(3), np.zeros(3))] * 2)
+    held = ctl.tick(None)  # None: every arm held
+    assert np.allclose(held.arm_positions[0], ctl.arm_holds[0], atol=1e-9)

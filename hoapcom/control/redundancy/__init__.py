@@ -39,7 +39,7 @@ the rows, the solver the joint velocities::
 
     solver = RedundancySolver(RedundancyConfig.paper(robot))
     lb, ub = velocity_bounds(q, q_min, q_max, dt, v_max)
-    q_dot = solver.solve_tasks(kin, [com_task], [fist_task], lb=lb, ub=ub)
+    q_dot = solver.solve_tasks(kin, [com_task], [hand_task], lb=lb, ub=ub)
     print(solver.dump_status())
 
 Or with matrices, one tick as a :class:`TaskData` (validated when built), the QP inspectable
