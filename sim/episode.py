@@ -1,4 +1,5 @@
-"""The ball-punch episode (docs/method.md 4-5): world + balance controller + a CoM-velocity policy.
+"""The balanced episode (docs/method.md 4-5): world + balance controller + a CoM-velocity policy
++ a whole-body task (:class:`hoapcom.sim.task.Task`; the paper's punch by default).
 
 :class:`PunchEnv` is the environment the learner trains in. Its interface is the small one that
 ``hoapcom.learn.EpisodicEnv`` describes (``reset(seed) -> state``, ``step(action) -> (state,
@@ -35,6 +36,8 @@ from hoapcom.sim.errors import PolicyError
 from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
+from hoapcom.sim.task import Task
+from hoapcom.sim.tasks.punch import PunchTask
 from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController, TickOutput
@@ -52,7 +55,8 @@ class SharedStartWarning(UserWarning):
 
 
 class PunchEnv:
-    """The punch task as an episodic environment, stepped every ``learning_dt``.
+    """A whole-body task as an episodic environment, stepped every ``learning_dt``: the paper's
+    punch, or any :class:`~hoapcom.sim.task.Task` given as ``task``.
 
     The world is built once; :meth:`reset` restores the settled standing state (nothing is
     reloaded), so the same actions give the same episode bit for bit. The first ``policy_start``
@@ -62,22 +66,25 @@ class PunchEnv:
 
     def __init__(
         self,
-        task: TaskConfig | None = None,
+        task: Task | TaskConfig | None = None,
         balance: BalanceConfig | None = None,
         world: WorldConfig | None = None,
         gui: bool = False,
         monitor_every: int = 2,
         disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
-        """The task (default the paper's), the balance controller's gains, the world."""
-        self.task = task or TaskConfig()
+        """The task (a Task, or the punch with these settings; default the paper's punch), the
+        balance controller's gains, the world."""
+        self.task = task if isinstance(task, Task) else PunchTask(task or TaskConfig())
         self.world_config = world or WorldConfig()
-        self.ticks_per_action = check_timing(self.world_config, self.task)
+        self.ticks_per_action = check_timing(self.world_config, self.task.config)
         self.control_dt = self.world_config.control_dt
         self.balance_config = balance or BalanceConfig()
         self.world = World(self.world_config, gui=gui)
         self.robot = self.world.robot
-        self.controller = BalanceController(self.robot, self.control_dt, self.balance_config)
+        self.controller = BalanceController(
+            self.robot, self.control_dt, self.balance_config, self.task.arm_frames(self.robot)
+        )
         self.monitor_every = int(monitor_every)
         # called before every control tick with (t, world): pushes, perturbations, tests
         self.disturbance = disturbance
@@ -86,7 +93,7 @@ class PunchEnv:
         self._start_snapshot: tuple | None = None
         # zero_until -> (snapshot, transitions, state, solver fallbacks) of the shared start
         self._shared: dict[float, tuple[tuple, list[Transition], np.ndarray, int]] = {}
-        self.outcome = Outcome()
+        self.outcome: Outcome = self.task.new_outcome()
         self.t = 0.0
         self.done = True
         self.done_reason: str | None = None
@@ -123,7 +130,7 @@ class PunchEnv:
                 self.recorders = recorders
         assert self._start_snapshot is not None  # _hold_start set it
         self._restore(self._start_snapshot)
-        self.outcome = Outcome()
+        self.outcome = self.task.new_outcome()
         self.outcome.solver_fallbacks = 0
         self._fallback0 = self.controller.solver.fallback_count
         self._wall0 = time.perf_counter()
@@ -135,9 +142,9 @@ class PunchEnv:
     def _hold_start(self) -> None:
         """Simulate the first ``policy_start`` seconds (the CoM held) once and snapshot there."""
         self._begin()
-        self.outcome = Outcome()
+        self.outcome = self.task.new_outcome()
         self._wall0 = time.perf_counter()
-        n_hold = int(round(self.task.policy_start / self.control_dt))
+        n_hold = int(round(self.task.config.policy_start / self.control_dt))
         for _ in range(n_hold):
             self._tick(None)
             if self.done_reason is not None:
@@ -239,20 +246,19 @@ class PunchEnv:
 
     def _tick(self, v_ref_x: float | None) -> None:
         """One control tick: controller, servos, physics, monitoring."""
-        cfg = self.task
+        task = self.task
+        end = task.config.episode_length
         w, ctl, out = self.world, self.controller, self.outcome
         t = self.t
-        if t < cfg.episode_length:
-            fist, fist_v = cfg.fist_reference(t), cfg.fist_reference_velocity(t)
-        else:  # the recovery stand: the fist stays where the episode left it
-            fist, fist_v = cfg.fist_reference(cfg.episode_length), 0.0
-        hold = ctl.arm_holds[0]
-        target = np.array([fist, hold[1], hold[2]])
-        step = ctl.tick(v_ref_x, [(target, np.array([fist_v, 0.0, 0.0]))], self._zmp_last)
+        if t < end:
+            arms = task.arm_targets(t, ctl.arm_holds)
+        else:  # the recovery stand: the arms stay where the episode left them
+            arms = [(p, np.zeros(3)) for p, _ in task.arm_targets(end, ctl.arm_holds)]
+        step = ctl.tick(v_ref_x, arms, self._zmp_last)
         w.set_targets(step.q_target, step.q_dot)
         if self.disturbance is not None:
             self.disturbance(t, w)
-        w.hold_or_release_ball(t, cfg.punch_start)
+        task.before_physics(t, w)
         w.step()
         self.t = t + self.control_dt
         self.done_reason = None
@@ -274,20 +280,14 @@ class PunchEnv:
                 out.zmp_margin_min = min(out.zmp_margin_min, self._margin(zmp))
         if self.recorders:
             self._record_tick(v_ref_x, step)
-        if w.ball_released and not out.hit:
-            # the ball rests until something touches it: the first tick it moves is the hit (a
-            # stiff contact can begin and end between two ticks, so contacts alone miss it)
-            bv = pb.getBaseVelocity(w.ball, physicsClientId=w.client)[0]
-            if bv[0] * bv[0] + bv[1] * bv[1] + bv[2] * bv[2] > 1e-8:
-                out.hit = True
-                out.hit_time = self.t
+        task.after_tick(self.t, w, out)
         ticks = ctl.ticks
         if ticks % self.monitor_every == 0:
             self._monitor()
 
     def _monitor(self) -> None:
         """Measured CoM (fall), sole tilt and slip, ball: every ``monitor_every`` ticks."""
-        cfg = self.task
+        cfg = self.task.config
         w, out = self.world, self.outcome
         s = w.sense(contacts=False)  # the tick already read the soles
         kin = w.kin.update(s.q, s.base_position, s.base_quaternion)
@@ -313,8 +313,7 @@ class PunchEnv:
         ):
             out.fell = True
             self.done_reason = "fell"
-        speed = float(np.linalg.norm(s.ball_velocity))
-        out.ball_speed_max = max(out.ball_speed_max, speed)
+        self.task.on_monitor(s, out)
         if self.recorders:
             rec = MonitorRecord(
                 t=self.t,
@@ -354,7 +353,7 @@ class PunchEnv:
             action = float(action)
             if not math.isfinite(action):
                 raise PolicyError(f"non-finite action {action!r} at t = {self.t:.3f} s")
-        cfg = self.task
+        task, cfg = self.task, self.task.config
         for _ in range(self.ticks_per_action):
             try:
                 self._tick(action)
@@ -365,24 +364,22 @@ class PunchEnv:
                 break
         if self.done_reason is None and self.controller.ticks % self.monitor_every != 0:
             self._monitor()
-        bv, _ = pb.getBaseVelocity(self.world.ball, physicsClientId=self.world.client)
-        speed = math.sqrt(bv[0] ** 2 + bv[1] ** 2 + bv[2] ** 2)
+        out = self.outcome
         if self.done_reason is not None:
             reward = cfg.jump_penalty
             done = True
+            task.finish(self.world, out)
         else:
-            reward = (self.t - cfg.reward_time_offset) * speed
+            reward = task.reward(self.t, self.world)
             done = self.t >= cfg.episode_length - 1e-9
             if done:
-                self.outcome.com_x_end = float(self.state()[0])
+                out.com_x_end = float(self.state()[0])
+                task.finish(self.world, out)  # the episode's score, before the stand
                 if cfg.recovery_time > 0.0 and self._recover():
                     reward = cfg.jump_penalty
-        out = self.outcome
         out.episode_return += reward
         if done:
             self.done = True
-            out.ball_speed = speed
-            out.momentum = self.world_config.ball_mass * speed
             out.sim_seconds = self.t
             out.wall_seconds = time.perf_counter() - self._wall0
             out.solver_fallbacks = self.controller.solver.fallback_count - self._fallback0
@@ -396,7 +393,7 @@ class PunchEnv:
         balance QP without a solution (a sole rolled far onto its edge) is a fall, here as in
         the episode (:meth:`step`): the stack can no longer hold the robot.
         """
-        cfg = self.task
+        cfg = self.task.config
         end = cfg.episode_length + cfg.recovery_time - 1e-9
         while self.t < end:
             try:

@@ -22,13 +22,15 @@ class Transition:
 
 @dataclass
 class Outcome:
-    """Summary of one episode (all SI units)."""
+    """Summary of one episode (all SI units): the task's score and the balance fields.
 
-    momentum: float = 0.0  # kg m/s, ball momentum at the end of the episode
-    ball_speed: float = 0.0  # m/s, at the end of the episode
-    ball_speed_max: float = 0.0  # m/s, maximum over the episode
-    hit: bool = False  # the fist or forearm touched the ball
-    hit_time: float = math.nan  # s, first contact with the ball
+    A task reports its own fields in a subclass (:meth:`hoapcom.sim.task.Task.new_outcome`;
+    the punch's :class:`~hoapcom.sim.tasks.punch.PunchOutcome` adds the ball's speed).
+    """
+
+    momentum: float = 0.0  # kg m/s, the task's target's momentum at the end of the episode
+    hit: bool = False  # the robot touched the task's target
+    hit_time: float = math.nan  # s, first contact with the target
     fell: bool = False
     jumped: bool = False  # both feet off the ground
     fell_in_recovery: bool = False  # the fall or jump came in the stand after the episode

@@ -85,7 +85,7 @@ def record_episode(
         transitions, outcome = run_episode(env, policy)
     finally:
         env.recorders = before
-    task = env.task
+    task = env.task.config
     return RecordedEpisode(
         trace=trace,
         transitions=transitions,

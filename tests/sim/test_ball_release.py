@@ -38,7 +38,7 @@ def lean_log():
 
     def logged_step() -> None:
         step()
-        if env.t >= env.task.punch_start - 0.01:
+        if env.t >= env.task.config.punch_start - 0.01:
             c = w.client
             fist_vx = pb.getLinkState(
                 w.body, w._fist_link, computeLinkVelocity=1, physicsClientId=c

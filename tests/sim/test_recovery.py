@@ -35,7 +35,7 @@ def envs():
 def _capture_point_past_toe(env: PunchEnv, transitions) -> bool:
     """LIP prediction from the plain episode's last 50 ms: capture point beyond the toe edge."""
     x_end = float(env.state()[0])  # m, CoM x rel. to the polygon centre at t = 4.5 s
-    v = (x_end - transitions[-1].com_x) / env.task.learning_dt
+    v = (x_end - transitions[-1].com_x) / env.task.config.learning_dt
     toe = float(env.polygon[:, 0].max()) - env.poly_centre_x
     return capture_point(x_end, v, float(env.com0[2])) > toe  # the soles are at z = 0
 
@@ -66,10 +66,10 @@ def test_a_late_lunge_falls_in_the_stand_as_the_pendulum_predicts(envs, policy, 
     rewards0, rewards1 = [t.reward for t in tr0], [t.reward for t in tr1]
     assert rewards1[:-1] == rewards0[:-1]
     if falls:
-        assert rewards1[-1] == stand.task.jump_penalty
+        assert rewards1[-1] == stand.task.config.jump_penalty
         assert 4.5 < out1.sim_seconds < 4.5 + RECOVERY
         np.testing.assert_allclose(
-            out1.episode_return, out0.episode_return - rewards0[-1] + stand.task.jump_penalty
+            out1.episode_return, out0.episode_return - rewards0[-1] + stand.task.config.jump_penalty
         )
     else:
         assert rewards1[-1] == rewards0[-1]
@@ -107,4 +107,4 @@ def test_a_balance_qp_failure_is_a_fall_in_the_stand_and_in_the_episode(
     transitions, out = run_episode(stand, HoldPolicy())
     assert out.fell and not out.fell_in_recovery
     assert out.sim_seconds == pytest.approx(4.0, abs=0.006)
-    assert transitions[-1].done and transitions[-1].reward == stand.task.jump_penalty
+    assert transitions[-1].done and transitions[-1].reward == stand.task.config.jump_penalty

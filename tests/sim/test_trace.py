@@ -62,7 +62,7 @@ def test_the_trace_holds_the_numbers_the_outcome_was_made_of(plays, env: PunchEn
     # control ticks every control_dt from the first tick after policy_start to the stand's end
     dt = np.diff(a["tick_t"])
     assert np.allclose(dt, env.control_dt, atol=1e-9)
-    assert a["tick_t"][0] == pytest.approx(env.task.policy_start + env.control_dt)
+    assert a["tick_t"][0] == pytest.approx(env.task.config.policy_start + env.control_dt)
     assert a["tick_t"][-1] == pytest.approx(4.3)
     # the action is NaN only in the stand (held); the policy's value in the episode
     in_ep = a["tick_t"] <= 4.0 + 1e-9
