@@ -37,6 +37,7 @@ import multiprocessing as mp
 
 import numpy as np
 import pybullet as pb
+from hoapcom.sim.ball import FloatingBall
 from hoapcom.sim.config import WorldConfig
 from hoapcom.sim.world import World
 
@@ -57,7 +58,8 @@ def _targets(w: World, ticks: int) -> tuple[list[list[float]], list[list[float]]
 def play(mode: str, ticks: int) -> list[float]:
     """The joint angles (PyBullet order) after ``ticks`` ticks of ``mode``, from the settled
     world (a fresh process per mode: PD_CONTROL's plugin keeps its controllers)."""
-    w = World(WorldConfig())
+    ball = FloatingBall()  # the punch's world, ball included
+    w = World(WorldConfig(), objects=(ball,))
     c, body, ids, n = w.client, w.body, w.joint_ids, len(w.joint_ids)
     kp, kd, eff = w.config.pd_kp, w._kd_pb.tolist(), w._effort_pb.tolist()
     targets, vels = _targets(w, ticks)
@@ -76,7 +78,7 @@ def play(mode: str, ticks: int) -> list[float]:
                 pb.setJointMotorControlArray(
                     body, ids, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c
                 )
-                w._hold_ball()
+                ball.on_physics_step()
                 pb.stepSimulation(physicsClientId=c)
         else:
             pb.setJointMotorControlArray(
@@ -91,7 +93,7 @@ def play(mode: str, ticks: int) -> list[float]:
                 physicsClientId=c,
             )
             for _ in range(sub if mode == "pd_control_per_step" else 1):
-                w._hold_ball()
+                ball.on_physics_step()
                 pb.stepSimulation(physicsClientId=c)
     st = pb.getJointStates(body, ids, physicsClientId=c)
     w.close()

@@ -1,4 +1,5 @@
-"""PyBullet simulation of the HOAP-2 ball punch: world, sensors, episode, policies.
+"""PyBullet simulation of the HOAP-2: the world, the balanced episode, the tasks it plays as
+plug-ins (:mod:`hoapcom.sim.task`; the paper's ball punch), policies.
 
 Depends on :mod:`hoapcom` and PyBullet. ``hoapcom.sim.gym_env`` (optional extra ``hoapcom[gym]``)
 registers the Gymnasium id ``hoapcom/Punch-v0`` when gymnasium is installed.

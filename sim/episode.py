@@ -80,7 +80,7 @@ class PunchEnv:
         self.ticks_per_action = check_timing(self.world_config, self.task.config)
         self.control_dt = self.world_config.control_dt
         self.balance_config = balance or BalanceConfig()
-        self.world = World(self.world_config, gui=gui)
+        self.world = World(self.world_config, gui=gui, objects=self.task.world_objects())
         self.robot = self.world.robot
         self.controller = BalanceController(
             self.robot, self.control_dt, self.balance_config, self.task.arm_frames(self.robot)
@@ -315,14 +315,16 @@ class PunchEnv:
             self.done_reason = "fell"
         self.task.on_monitor(s, out)
         if self.recorders:
+            target = self.task.target()
+            ball, ball_v = (np.full(3, math.nan),) * 2 if target is None else target
             rec = MonitorRecord(
                 t=self.t,
                 com=com.copy(),
                 com_margin=float(margin),
                 tilt_deg=np.array(tilts),
                 fist=kin.position(self.robot.hand).copy(),
-                ball=np.array(s.ball_position, dtype=float),
-                ball_velocity=np.array(s.ball_velocity, dtype=float),
+                ball=np.array(ball, dtype=float),
+                ball_velocity=np.array(ball_v, dtype=float),
                 q=np.array(s.q, dtype=float),
                 base_position=np.array(s.base_position, dtype=float),
                 base_quaternion=np.array(s.base_quaternion, dtype=float),

@@ -30,14 +30,15 @@ class TickRecord:
 
 @dataclass(frozen=True)
 class MonitorRecord:
-    """One monitoring tick (every ``env.monitor_every`` ticks): the measured robot and ball."""
+    """One monitoring tick (every ``env.monitor_every`` ticks): the measured robot and the
+    task's target (:meth:`hoapcom.sim.task.Task.target`; the punch: the ball)."""
 
     t: float  # s
     com: np.ndarray  # (3,) m, world: the measured CoM
     com_margin: float  # m, its signed distance to the support polygon's edge (< -fall_margin: fell)
     tilt_deg: np.ndarray  # (2,) deg: the left and right soles' tilt from flat
     fist: np.ndarray  # (3,) m, world: the right fist
-    ball: np.ndarray  # (3,) m, world: the ball's centre
+    ball: np.ndarray  # (3,) m, world: the target's centre (NaN: the task has none)
     ball_velocity: np.ndarray  # (3,) m/s, world
     q: np.ndarray  # (n,) rad: the measured joint angles (the robot's joint order)
     base_position: np.ndarray  # (3,) m, world: the torso's link frame

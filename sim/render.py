@@ -93,7 +93,8 @@ _coloured: weakref.WeakKeyDictionary[World, int] = weakref.WeakKeyDictionary()
 
 
 def _colour(world: World) -> None:
-    """Give the robot and the ball their colours (visual only; once per world and client)."""
+    """Give the robot and the task's objects their colours (visual only; once per world and
+    client)."""
     c = world.client
     if _coloured.get(world) == c:
         return
@@ -106,7 +107,8 @@ def _colour(world: World) -> None:
         else:
             rgba = ROBOT_BODY_RGBA
         pb.changeVisualShape(world.body, link, rgbaColor=rgba, physicsClientId=c)
-    pb.changeVisualShape(world.ball, -1, rgbaColor=BALL_RGBA, physicsClientId=c)
+    for obj in world.objects:  # the task's objects (the punch's ball)
+        pb.changeVisualShape(obj.body, -1, rgbaColor=BALL_RGBA, physicsClientId=c)
     _coloured[world] = c
 
 

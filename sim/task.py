@@ -7,6 +7,7 @@ the :class:`~hoapcom.sim.outcome.Outcome`. A :class:`Task` adds what one task is
 calls the episode makes at fixed points of every control tick and learning step:
 
 ===============================  ============================================================
+``world_objects()``              the bodies it puts into the world (the punch: the ball)
 ``arm_frames(robot)``            the frames the null space tracks (the punch: the right fist)
 ``arm_targets(t, holds)``        their target positions and velocities at ``t`` (torso frame)
 ``before_physics(t, world)``     before each physics step: act on the task's objects
@@ -14,7 +15,11 @@ calls the episode makes at fixed points of every control tick and learning step:
 ``on_monitor(sensors, out)``     at every monitoring tick, with the world's sensors
 ``reward(t, world)``             a learning step's reward while the robot stands
 ``finish(world, out)``           at the episode's end, before the stand: the task's score
+``target()``                     its target's position and velocity, for the recorders
 ===============================  ============================================================
+
+A task instance plays in one env: :meth:`Task.world_objects` makes the objects that env's
+world holds.
 
 In the stand after the episode (``recovery_time``) the episode holds the arms at their targets
 of ``t = episode_length`` with zero velocity; what the task reports is the episode's, not the
@@ -36,7 +41,7 @@ from hoapcom.sim.outcome import Outcome
 from hoapcom.robot import Robot
 
 if TYPE_CHECKING:
-    from hoapcom.sim.world import Sensors, World
+    from hoapcom.sim.world import Sensors, World, WorldObject
 
 __all__ = ["ArmTarget", "Task"]
 
@@ -56,6 +61,15 @@ class Task(ABC):
     def new_outcome(self) -> Outcome:
         """A fresh outcome for an episode (a subclass adds the task's own fields)."""
         return Outcome()
+
+    def world_objects(self) -> tuple[WorldObject, ...]:
+        """The bodies the task puts into its env's world (none by default); called once."""
+        return ()
+
+    def target(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The target's position (3,) m and velocity (3,) m/s in the world now, for the
+        recorders (None: the task has no target)."""
+        return None
 
     @abstractmethod
     def arm_frames(self, robot: Robot) -> tuple[str, ...]:

@@ -1,16 +1,22 @@
-"""The PyBullet world: floor, HOAP-2, floating soft ball, stepped at 0.2 ms.
+"""The PyBullet world: floor, HOAP-2 and the task's objects (the punch's ball), stepped at 0.2 ms.
 
 One :class:`World` owns one PyBullet client (``DIRECT`` by default, ``GUI`` on request). It is built
 once; :meth:`World.reset` restores a saved, settled standing state without reloading anything, so
 every episode starts from the same state bit for bit.
 
 Only the links that can touch something have a collision shape: the soles (against the floor)
-and the right forearm and hand (against the ball). The robot's URDF is loaded with every other
+and the links the task's objects name (the punch: the right forearm and hand, against the
+ball). The robot's URDF is loaded with every other
 link's ``<collision>`` removed, so Bullet neither updates their bounding boxes nor tests them in
 the broadphase; the mass properties come from the URDF's ``<inertial>``, so the dynamics are the
 same to the last bit. A fall is detected from the CoM (``hoapcom.sim.episode``), not from
 contacts, so no other pair is needed. Collision groups then pick the pairs among the shapes that
-remain: soles-floor, and striker-ball once the ball is released.
+remain: soles-floor, and those links against an object while the object lets them
+(:meth:`World.set_object_mask`; the ball once it is released).
+
+A task's objects are :class:`WorldObject` s (the punch's :class:`hoapcom.sim.ball.FloatingBall`):
+the world builds them after the robot and before the settle, calls them at every physics step,
+and keeps their state in every snapshot.
 
 Bullet keeps a few engine settings in process-global variables, shared by every PyBullet client
 of the process (:data:`PROCESS_GLOBALS`); each world sets them at construction and again at
@@ -18,17 +24,18 @@ every :meth:`World.restore`, so what another client of the process set cannot ch
 episodes.
 
 Longer than 400 lines: the one class that makes every PyBullet call of the project
-(set-up, stepping, sensing, the ball holder).
+(set-up, stepping, sensing, snapshots).
 """
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -39,9 +46,8 @@ from hoapcom.sim.urdf_merge import FrameMap, merge_fixed_links
 from hoapcom.kinematics import Kinematics
 from hoapcom.robot import GRAVITY, Robot, load_hoap2
 
-# collision groups (bit masks)
-_FLOOR, _SOLE, _STRIKER, _BALL = 1, 2, 4, 8
-_STRIKER_LINKS = ("r_forearm", "r_hand")
+# collision groups (bit masks): the floor, the soles, the robot links that touch objects, objects
+_FLOOR, _SOLE, _TOOL, _OBJECT = 1, 2, 4, 8
 
 #: Bullet's engine settings that live in process-global variables rather than in a client's
 #: world, with the values every World uses (Bullet's defaults). ``contactBreakingThreshold``
@@ -107,16 +113,39 @@ class Sensors:
     contact_forces: np.ndarray  # (N,) N, normal forces
     left_contact: bool
     right_contact: bool
-    ball_position: np.ndarray  # (3,) m
-    ball_velocity: np.ndarray  # (3,) m/s
-    ball_contact: bool  # fist or forearm touches the ball
+
+
+class WorldObject(Protocol):
+    """A body a task puts into the world (the punch's ball, :mod:`hoapcom.sim.ball`)."""
+
+    #: the robot links that can touch it: they get a collision shape (group ``_TOOL``)
+    contact_links: tuple[str, ...]
+
+    def build(self, world: World) -> None:
+        """Create its bodies: after the robot, before the world settles."""
+
+    def on_physics_step(self) -> None:
+        """Before every physics step (forces it applies)."""
+
+    def save(self) -> Any:
+        """What of its state a PyBullet ``saveState`` does not keep (None: nothing)."""
+
+    def restore(self, state: Any) -> None:
+        """After PyBullet restored a snapshot: put back what :meth:`save` returned."""
 
 
 class World:
-    """PyBullet world: the robot on a spring-damper floor, a ball floating before its fist."""
+    """PyBullet world: the robot on a spring-damper floor, and the objects of its task.
+
+    ``objects``: the task's :class:`WorldObject` s (the punch's ball), built in this order.
+    """
 
     def __init__(
-        self, config: WorldConfig | None = None, robot: Robot | None = None, gui: bool = False
+        self,
+        config: WorldConfig | None = None,
+        robot: Robot | None = None,
+        gui: bool = False,
+        objects: Sequence[WorldObject] = (),
     ) -> None:
         self.config = cfg = config or WorldConfig()
         self.robot = robot or load_hoap2()
@@ -158,24 +187,29 @@ class World:
         q0 = self.robot.standing
         self.kin.update(q0)
         sole_z = self.kin.position(self.robot.feet[0])[2]
-        self.contact_links = (*self.robot.feet, *_STRIKER_LINKS)
+        self.objects = tuple(objects)
+        tools = tuple(dict.fromkeys(n for o in self.objects for n in o.contact_links))
+        self.contact_links = (*self.robot.feet, *tools)
+        #: the torso's position in the standing posture, soles on the floor
+        self.base_position0 = np.array([0.0, 0.0, -sole_z])
         self.body = self._load_robot([0.0, 0.0, -sole_z])
         self._index_joints()
         for j, i in zip(self.joint_ids, self.joint_order, strict=True):
             pb.resetJointState(self.body, j, q0[i], physicsClientId=c)
         # in link order (the order Bullet's broadphase re-adds them in)
         soles = {self.carrier(n) for n in self.robot.feet}
-        for link in sorted(soles | {self.carrier(n) for n in _STRIKER_LINKS}):
+        for link in sorted(soles | {self.carrier(n) for n in tools}):
             if link in soles:
                 group, mask = _SOLE, _FLOOR
                 pb.changeDynamics(
                     self.body, link, lateralFriction=cfg.floor_friction, physicsClientId=c
                 )
             else:
-                group, mask = _STRIKER, _BALL
+                group, mask = _TOOL, _OBJECT
             pb.setCollisionFilterGroupMask(self.body, link, group, mask, physicsClientId=c)
         self._sole_links = (self.carrier(self.robot.feet[0]), self.carrier(self.robot.feet[1]))
-        self._striker_links = tuple(sorted({self.carrier(n) for n in _STRIKER_LINKS}))
+        #: the links that can touch the objects (PyBullet link indices)
+        self.tool_links = tuple(sorted({self.carrier(n) for n in tools}))
         base = pb.getDynamicsInfo(self.body, -1, physicsClientId=c)
         self._base_inertial_pos = np.array(base[3])
         self._base_inertial_quat = np.array(base[4])
@@ -186,41 +220,11 @@ class World:
         self._target_vel = np.zeros(self._n_movable)
         self._effort_pb = self.robot.effort_max[self.joint_order].copy()
         self._kd_pb = self.pd_damping()[self.joint_order]
-        # ball, floating in front of the fist at its height
-        self.kin.update(q0, np.array([0.0, 0.0, -sole_z]))
-        fist = self.kin.position(self.robot.hand)
-        self.ball_home = fist + np.array([cfg.ball_gap + cfg.ball_radius, 0.0, 0.0])
-        sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=cfg.ball_radius, physicsClientId=c)
-        self.ball = pb.createMultiBody(
-            cfg.ball_mass, sphere, basePosition=self.ball_home, physicsClientId=c
-        )
-        pb.changeDynamics(
-            self.ball,
-            -1,
-            linearDamping=0.0,
-            angularDamping=0.0,
-            contactStiffness=cfg.ball_stiffness,
-            contactDamping=cfg.ball_damping,
-            lateralFriction=0.5,
-            physicsClientId=c,
-        )
-        # The ball is intangible until the punch starts and the fist is behind it (``release``):
-        # whatever the body does before the stroke cannot touch it (docs/sim.md).
-        self._fist_link = self.carrier(self.robot.hand)
-        off = self.frames[self.robot.hand][1][:3, 3]
-        # the fist tip in its carrier link's frame (None: it is that link's origin)
-        self._fist_offset = [float(x) for x in off] if off.any() else None
-        self.ball_released = False
-        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, 0, physicsClientId=c)
-        self._ball_lift = (
-            [0.0, 0.0, cfg.ball_mass * GRAVITY] if cfg.ball_gravity_compensation else None
-        )
-        # Until the release nothing touches the ball and the lift cancels its weight exactly
-        # (the same product m g on both sides), so it rests where it is: its position, read
-        # once, is where the lift acts (bit-identical to reading it every physics step).
-        self._ball_rest: tuple[float, ...] | None = None
-        self._rest_ball()
-        # settle: hold the standing posture, the ball held in place, then snapshot
+        # the task's objects (the punch's ball, floating before the fist at its height)
+        for obj in self.objects:
+            obj.build(self)
+        self._physics_hooks = tuple(obj.on_physics_step for obj in self.objects)
+        # settle: hold the standing posture (the objects as they hold themselves), then snapshot
         self.set_targets(q0)
         self.t = 0.0
         settle_ticks = int(round(cfg.settle_time / cfg.control_dt))
@@ -228,6 +232,7 @@ class World:
             self.step()
         self.t = 0.0
         self._snapshot = pb.saveState(physicsClientId=c)
+        self._object_states = tuple(obj.save() for obj in self.objects)
 
     # -- set-up helpers -------------------------------------------------------------------------
     def _load_robot(self, position: list[float]) -> int:
@@ -306,80 +311,31 @@ class World:
                 self.body, link, f, [0.0, 0.0, 0.0], pb.LINK_FRAME, physicsClientId=self.client
             )
 
-    def _hold_ball(self) -> None:
-        if self._ball_lift is not None:
-            pos = self._ball_rest
-            if pos is None:  # released: the ball may move, read where it is
-                pos = pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
-            pb.applyExternalForce(
-                self.ball, -1, self._ball_lift, pos, pb.WORLD_FRAME, physicsClientId=self.client
-            )
+    def set_object_mask(self, body: int, touches_robot: bool) -> None:
+        """Let the object ``body`` collide with the robot's tool links, or with nothing."""
+        mask = _TOOL if touches_robot else 0
+        pb.setCollisionFilterGroupMask(body, -1, _OBJECT, mask, physicsClientId=self.client)
 
     # -- episode interface ----------------------------------------------------------------------
-    def hold_or_release_ball(self, t: float, punch_start: float) -> bool:
-        """Release the ball (make it collide with fist and forearm) once ``t >= punch_start``, the
-        fist tip is behind the ball's surface and no striker shape overlaps the ball; returns
-        whether it is released.
+    def save(self) -> tuple[int, float, tuple[Any, ...]]:
+        """Snapshot of the physics state (PyBullet ``saveState``), the clock and what the
+        objects keep of themselves (:meth:`WorldObject.save`)."""
+        states = tuple(obj.save() for obj in self.objects)
+        return (pb.saveState(physicsClientId=self.client), self.t, states)
 
-        The overlap test matters: the fist tip is a point, the fist and forearm are boxes. A body
-        that leans forward before the stroke puts the fist inside the (intangible) ball; when the
-        fist draws back, its tip crosses the surface while the box still penetrates it, and a
-        release then would let the contact spring launch the ball with the fist moving backward
-        (a learner found and exploited exactly this, docs/reproduction.md).
-        """
-        if self.ball_released:
-            return True
-        if t < punch_start:
-            return False
-        c = self.client
-        st = pb.getLinkState(self.body, self._fist_link, physicsClientId=c)
-        if self._fist_offset is None:
-            fist_x = st[4][0]
-        else:
-            fist_x = pb.multiplyTransforms(st[4], st[5], self._fist_offset, [0, 0, 0, 1])[0][0]
-        if fist_x < self.ball_home[0] - self.config.ball_radius and self.ball_clearance() > 0.0:
-            pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, _STRIKER, physicsClientId=c)
-            self.ball_released = True
-            self._ball_rest = None
-        return self.ball_released
-
-    def ball_clearance(self, within: float = 0.0) -> float:
-        """Smallest signed distance [m] between the ball and the striker links (fist, forearm).
-
-        Negative: they overlap. Computed whatever the collision masks are; when nothing is closer
-        than ``within`` [m] it returns ``inf`` (the ball is clear by more than that).
-        """
-        pts = pb.getClosestPoints(self.ball, self.body, within, physicsClientId=self.client)
-        d = [cp[8] for cp in pts if cp[4] in self._striker_links]
-        return min(d) if d else math.inf
-
-    def save(self) -> tuple[int, float, bool]:
-        """Snapshot of the physics state (PyBullet ``saveState``), the clock and the ball holder."""
-        return (pb.saveState(physicsClientId=self.client), self.t, self.ball_released)
-
-    def restore(self, snapshot: tuple[int, float, bool]) -> None:
-        """Return to a :meth:`save` snapshot, including the ball's collision state; sets the
+    def restore(self, snapshot: tuple[int, float, tuple[Any, ...]]) -> None:
+        """Return to a :meth:`save` snapshot, the objects' own state too; sets the
         process-global engine settings again (:data:`PROCESS_GLOBALS`)."""
-        sid, t, released = snapshot
+        sid, t, states = snapshot
         set_process_globals(self.client)  # another client of the process may have changed them
         pb.restoreState(sid, physicsClientId=self.client)
-        mask = _STRIKER if released else 0
-        pb.setCollisionFilterGroupMask(self.ball, -1, _BALL, mask, physicsClientId=self.client)
-        self.ball_released = released
-        self._rest_ball()
+        for obj, state in zip(self.objects, states, strict=True):
+            obj.restore(state)
         self.t = t
 
-    def _rest_ball(self) -> None:
-        """Cache the position of a ball that is held (not released), else clear the cache."""
-        self._ball_rest = (
-            None
-            if self.ball_released
-            else pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0]
-        )
-
     def reset(self) -> None:
-        """Restore the settled standing state (robot, ball, contacts); t = 0."""
-        self.restore((self._snapshot, 0.0, False))
+        """Restore the settled standing state (robot, objects, contacts); t = 0."""
+        self.restore((self._snapshot, 0.0, self._object_states))
         self.set_targets(self.robot.standing)
         self.t = 0.0
 
@@ -421,7 +377,8 @@ class World:
         """Advance one control tick (``substeps`` physics steps of ``physics_dt``)."""
         c = self.client
         if self._inner == 1:
-            self._hold_ball()
+            for hook in self._physics_hooks:
+                hook()
             self._apply_pushes()
             pb.stepSimulation(physicsClientId=c)
         else:
@@ -444,7 +401,7 @@ class World:
             )
             get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
             torque, step = pb.TORQUE_CONTROL, pb.stepSimulation
-            hold, pushes = self._hold_ball, self._pushes
+            hooks, pushes = self._physics_hooks, self._pushes
             for k in range(self._inner):
                 s = k * dt  # targets move with the commanded velocity inside the tick
                 st = get_states(body, ids, physicsClientId=c)
@@ -456,7 +413,8 @@ class World:
                     for (qt, vt, kd, e), js in zip(servo, st, strict=False)
                 ]
                 set_motors(body, ids, torque, forces=tau, physicsClientId=c)
-                hold()
+                for hook in hooks:
+                    hook()
                 if pushes:
                     self._apply_pushes()
                 step(physicsClientId=c)
@@ -464,7 +422,7 @@ class World:
         self.t += self.config.control_dt
 
     def sense(self, contacts: bool = True) -> Sensors:
-        """Read joint states, base pose, sole contacts and the ball (one PyBullet pass).
+        """Read joint states, base pose and sole contacts (one PyBullet pass).
 
         ``contacts=False`` skips both contact queries (the episode reads the sole contacts every
         tick itself): the contact fields are then empty and False, not measured.
@@ -486,12 +444,6 @@ class World:
             pts = np.zeros((0, 3))
             fz = np.zeros(0)
             links = []
-        bp, _ = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)
-        bv, _ = pb.getBaseVelocity(self.ball, physicsClientId=c)
-        # Bullet reports points within its contact margin too: touching means distance <= 0
-        ball_contact = contacts and any(
-            cp[8] <= 0.0 for cp in pb.getContactPoints(body, self.ball, physicsClientId=c)
-        )
         return Sensors(
             t=self.t,
             q=q,
@@ -502,9 +454,6 @@ class World:
             contact_forces=fz,
             left_contact=self._sole_links[0] in links,
             right_contact=self._sole_links[1] in links,
-            ball_position=np.array(bp),
-            ball_velocity=np.array(bv),
-            ball_contact=ball_contact,
         )
 
     def base_link_pose(self) -> tuple[np.ndarray, np.ndarray]:

@@ -23,16 +23,16 @@ def _lean_then_drift_back(com_x: float, t: float) -> float:
     return 0.006 if t < 3.5 else -0.005
 
 
-def _clearance(w) -> float:
+def _clearance(w, ball) -> float:
     """Signed ball-to-fist/forearm distance [m] from PyBullet's closest points (9.0: far)."""
-    pts = pb.getClosestPoints(w.ball, w.body, 0.05, physicsClientId=w.client)
-    return min([cp[8] for cp in pts if cp[4] in w._striker_links] or [9.0])
+    pts = pb.getClosestPoints(ball.body, w.body, 0.05, physicsClientId=w.client)
+    return min([cp[8] for cp in pts if cp[4] in w.tool_links] or [9.0])
 
 
 @pytest.fixture(scope="module")
 def lean_log():
     env = PunchEnv()
-    w = env.world
+    w, ball = env.world, env.task.ball
     rows: list[tuple[float, bool, float, float, float]] = []
     step = w.step
 
@@ -41,10 +41,10 @@ def lean_log():
         if env.t >= env.task.config.punch_start - 0.01:
             c = w.client
             fist_vx = pb.getLinkState(
-                w.body, w._fist_link, computeLinkVelocity=1, physicsClientId=c
+                w.body, ball._fist_link, computeLinkVelocity=1, physicsClientId=c
             )[6][0]
-            ball_v = float(np.linalg.norm(pb.getBaseVelocity(w.ball, physicsClientId=c)[0]))
-            rows.append((env.t, w.ball_released, _clearance(w), fist_vx, ball_v))
+            ball_v = float(np.linalg.norm(pb.getBaseVelocity(ball.body, physicsClientId=c)[0]))
+            rows.append((env.t, ball.released, _clearance(w, ball), fist_vx, ball_v))
 
     w.step = logged_step  # type: ignore[method-assign]
     try:

@@ -1,11 +1,13 @@
-"""hoapcom.sim.world: only the soles and the striker links (right forearm and hand) have collision
-shapes; any other link lets a body pass through it without a contact."""
+"""hoapcom.sim.world: only the soles and the links the task's objects name (the punch's ball:
+the right forearm and hand) have collision shapes; any other link lets a body pass through it
+without a contact."""
 
 from __future__ import annotations
 
 import numpy as np
 import pybullet as pb
 import pytest
+from hoapcom.sim.ball import FloatingBall
 from hoapcom.sim.world import World, contact_only_urdf
 
 from hoapcom.robot import load_hoap2
@@ -13,7 +15,7 @@ from hoapcom.robot import load_hoap2
 
 @pytest.fixture(scope="module")
 def world():
-    w = World()
+    w = World(objects=(FloatingBall(),))
     yield w
     w.close()
 
@@ -31,6 +33,7 @@ def test_only_the_soles_and_the_striker_links_have_collision_shapes(world: World
     }
     assert with_shape == {"l_sole", "r_sole", "r_forearm", "r_hand"}
     assert set(w.contact_links) == {*w.robot.feet, "r_forearm", "r_hand"}
+    assert {w.link_names[link] for link in w.tool_links} == {"r_forearm", "r_hand"}
     # the visual model is whole: every link that has a visual keeps it
     with_visual = {
         w.link_names[v[1]] for v in pb.getVisualShapeData(w.body, physicsClientId=w.client)
@@ -76,7 +79,7 @@ def test_a_body_placed_on_a_link_without_collision_makes_no_contact(name: str) -
 
 def test_the_same_body_on_a_striker_link_makes_contact() -> None:
     # the check of the test above: the probe does collide where a shape is
-    with World() as w:
+    with World(objects=(FloatingBall(),)) as w:
         forearm = w.link_index["r_forearm"]
         cps = _contacts_with_probe(w, forearm)
         assert cps and {cp[4] for cp in cps} <= {forearm, w.link_index["r_hand"]}

@@ -48,7 +48,7 @@ def test_render_shape_and_content(env: PunchEnv) -> None:
     assert _ball_orange(img).sum() > 50
     # the ball is where the camera model projects it, the torso too
     cam = Camera()
-    bp, _ = pb.getBasePositionAndOrientation(w.ball, physicsClientId=w.client)
+    bp, _ = pb.getBasePositionAndOrientation(env.task.ball.body, physicsClientId=w.client)
     u, v = cam.project(bp, W, H)
     assert _ball_orange(img)[int(v), int(u)]
     tp, _ = pb.getBasePositionAndOrientation(w.body, physicsClientId=w.client)

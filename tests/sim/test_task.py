@@ -118,3 +118,31 @@ def test_a_task_that_is_not_a_punch_plays_through_the_same_episode() -> None:
     assert type(out) is Outcome and out.momentum == 0.0
     assert np.linalg.norm(end - task.goal) < 2e-3  # within 2 mm of the 2 cm reach
     assert -transitions[-1].reward == pytest.approx(np.linalg.norm(end - task.goal))
+
+
+def test_a_world_without_objects_has_no_ball_and_only_the_soles_touch_anything() -> None:
+    from hoapcom.sim.world import World
+
+    with World() as w:
+        shaped = {
+            w.link_names[link]
+            for link in range(-1, pb.getNumJoints(w.body, physicsClientId=w.client))
+            if pb.getCollisionShapeData(w.body, link, physicsClientId=w.client)
+        }
+        assert shaped == {"l_sole", "r_sole"} and w.tool_links == ()
+        assert pb.getNumBodies(physicsClientId=w.client) == 2  # the floor and the robot
+        snap = w.save()
+        assert snap[2] == ()  # no object state in a snapshot
+        w.restore(snap)
+
+
+def test_a_task_plays_in_one_env() -> None:
+    from hoapcom.sim.errors import SimConfigError
+
+    task = PunchTask(SHORT)
+    env = PunchEnv(task)
+    try:
+        with pytest.raises(SimConfigError, match="give each env its own task"):
+            PunchEnv(task)
+    finally:
+        env.close()

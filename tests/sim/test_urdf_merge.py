@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pybullet as pb
 import pytest
+from hoapcom.sim.ball import FloatingBall
 from hoapcom.sim.config import WorldConfig
 from hoapcom.sim.episode import PunchEnv, run_episode
 from hoapcom.sim.policies import HoldPolicy
@@ -78,7 +79,8 @@ def test_pybullet_reads_the_merged_inertials(models) -> None:
     """The independent check against the other engine: PyBullet's masses and CoM of the merged
     model (its inertial frames) against Pinocchio's on the full model, at the standing pose."""
     robot = load_hoap2()
-    w = World(WorldConfig(merge_fixed_links=True), robot)
+    ball = FloatingBall()
+    w = World(WorldConfig(merge_fixed_links=True), robot, objects=(ball,))
     try:
         c = w.client
         assert pb.getNumJoints(w.body, physicsClientId=c) == 21
@@ -97,11 +99,11 @@ def test_pybullet_reads_the_merged_inertials(models) -> None:
         assert sum(masses) == pytest.approx(robot.mass, abs=1e-9)
         assert np.abs(com_pb - w.kin.com).max() < 1e-6
         # the fist tip read through the frame map: the carrier's pose times the fixed offset
-        st = pb.getLinkState(w.body, w._fist_link, physicsClientId=c)
-        tip = pb.multiplyTransforms(st[4], st[5], w._fist_offset, [0, 0, 0, 1])[0]
+        st = pb.getLinkState(w.body, ball._fist_link, physicsClientId=c)
+        tip = pb.multiplyTransforms(st[4], st[5], ball._fist_offset, [0, 0, 0, 1])[0]
         assert np.abs(np.array(tip) - w.kin.position(robot.hand)).max() < 1e-6
         assert {w.link_names[i] for i in w._sole_links} == {"l_foot", "r_foot"}
-        assert {w.link_names[i] for i in w._striker_links} == {"r_forearm"}
+        assert {w.link_names[i] for i in w.tool_links} == {"r_forearm"}
     finally:
         w.close()
 

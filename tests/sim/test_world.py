@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pybullet as pb
+from hoapcom.sim.ball import FloatingBall
 from hoapcom.sim.world import World
 
 from hoapcom.control.balance import G
@@ -28,15 +29,16 @@ def test_the_world_falls_with_the_controllers_gravity() -> None:
 def test_the_held_ball_rests_exactly_where_it_was_placed() -> None:
     """World.step reads the held ball's position once: it must not move until its release
     (the lift cancels its weight to the last bit, nothing touches it)."""
-    world = World()
+    ball = FloatingBall()
+    world = World(objects=(ball,))
     try:
         world.reset()
-        home = pb.getBasePositionAndOrientation(world.ball, physicsClientId=world.client)
+        home = pb.getBasePositionAndOrientation(ball.body, physicsClientId=world.client)
         for _ in range(200):  # 1 s of ticks with the ball held
             world.step()
-            assert not world.ball_released
-        now = pb.getBasePositionAndOrientation(world.ball, physicsClientId=world.client)
-        vel = pb.getBaseVelocity(world.ball, physicsClientId=world.client)
+            assert not ball.released
+        now = pb.getBasePositionAndOrientation(ball.body, physicsClientId=world.client)
+        vel = pb.getBaseVelocity(ball.body, physicsClientId=world.client)
     finally:
         world.close()
     assert now == home  # bit for bit, position and orientation
