@@ -111,10 +111,16 @@ class WorldConfig(Config):
 @document
 @dataclass(frozen=True)
 class TaskConfig(Config):
-    """The punch episode: timing, fist reference, reward, fall rules, the stand after it."""
+    """The episode's task and its settings: timing, fist reference, reward, fall rules, the
+    stand after it."""
 
     _error: ClassVar[type[Exception]] = SimConfigError
 
+    kind: str = setting(
+        "punch",
+        doc="the task played (hoapcom.sim.tasks): punch (the paper's), or a task class of your "
+        "own as 'module:Class'",
+    )
     learning_dt: float = setting(
         0.05, gt=0.0, unit="s", doc="the policy acts every 50 ms (paper); a multiple of control_dt"
     )

@@ -37,7 +37,7 @@ from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
 from hoapcom.sim.task import Task
-from hoapcom.sim.tasks.punch import PunchTask
+from hoapcom.sim.tasks import make_task
 from hoapcom.sim.world import World
 
 from hoapcom.control.balance import BalanceConfig, BalanceController, TickOutput
@@ -73,9 +73,9 @@ class PunchEnv:
         monitor_every: int = 2,
         disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
-        """The task (a Task, or the punch with these settings; default the paper's punch), the
-        balance controller's gains, the world."""
-        self.task = task if isinstance(task, Task) else PunchTask(task or TaskConfig())
+        """The task (a Task, or the ``task.kind`` of these settings; default the paper's
+        punch), the balance controller's gains, the world."""
+        self.task = task if isinstance(task, Task) else make_task(task or TaskConfig())
         self.world_config = world or WorldConfig()
         self.ticks_per_action = check_timing(self.world_config, self.task.config)
         self.control_dt = self.world_config.control_dt

@@ -41,6 +41,7 @@ from hoapcom.learn import LearnConfigError, LearnerConfig
 from hoapcom.learn.config import BASIS_FIELDS
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
+from hoapcom.sim.tasks import UnknownTaskError, task_class
 from hoapcom.sim.uncertainty import UncertaintyConfig
 
 __all__ = [
@@ -216,6 +217,10 @@ class RunConfig(Config):
             check_timing(self.world, self.task)
         except SimConfigError as exc:
             raise RunConfigError(str(exc), field="task.learning_dt") from None
+        try:
+            task_class(self.task.kind)
+        except UnknownTaskError as exc:
+            raise RunConfigError(str(exc), field="task.kind", value=self.task.kind) from None
 
     def play_settings(self) -> dict[str, Any]:
         """``{"world": ..., "task": ...}``: the settings a play record stores beside its

@@ -371,12 +371,14 @@ def same_play_settings(record: dict[str, Any], settings: dict[str, Any]) -> bool
     """Whether a play record was played with ``settings`` (``RunConfig.play_settings()``).
 
     A record written before the world and the task had their own sections keeps both merged
-    under ``sim``; it is compared merged.
+    under ``sim``; it is compared merged. A record written before the task had a kind is the
+    punch's (``task.kind = "punch"``).
     """
     want = json.loads(json.dumps(settings))
     if "world" in record or "task" in record:
-        return record.get("world") == want["world"] and record.get("task") == want["task"]
-    return record.get("sim") == {**want["world"], **want["task"]}
+        task = {"kind": "punch", **(record.get("task") or {})}
+        return record.get("world") == want["world"] and task == want["task"]
+    return {"kind": "punch", **(record.get("sim") or {})} == {**want["world"], **want["task"]}
 
 
 def read_play_record(path: Path, episode: int, settings: dict[str, Any]) -> dict[str, Any] | None:

@@ -190,6 +190,14 @@ def _prepare_folder(
             )
         # the restart fields are checked per seed, against its checkpoint
         diffs = [d for d in new.result_differences(stored) if d not in LATER_FIELDS]
+        if "task.kind" in diffs:
+            raise RunConfigError(
+                f"{out} holds a run of the task {stored.task.kind!r}; it cannot be resumed as "
+                f"{new.task.kind!r}. Resume it as {stored.task.kind!r}, or start the "
+                f"{new.task.kind!r} run with another --out",
+                field="task.kind",
+                value=new.task.kind,
+            )
         if diffs:
             raise RunConfigError(
                 f"cannot resume {out} with a different learning configuration "

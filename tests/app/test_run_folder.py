@@ -65,3 +65,15 @@ def test_baseline_is_current_only_for_the_settings_it_was_played_with(tmp_path) 
     assert not folder.baseline_current(gains.baseline_settings())
     floor = c.replace(world=c.world.replace(floor_stiffness=c.world.floor_stiffness / 2))
     assert not folder.baseline_current(floor.baseline_settings())
+
+
+def test_a_play_record_from_before_tasks_had_a_kind_is_the_punchs() -> None:
+    from hoapcom.app.config import RunConfig
+    from hoapcom.app.run_folder import same_play_settings
+
+    c = RunConfig()
+    old = c.play_settings()
+    del old["task"]["kind"]
+    assert same_play_settings(old, c.play_settings())
+    other = c.replace(task=c.task.replace(kind="tests.sim.test_task:Reach")).play_settings()
+    assert not same_play_settings(old, other)

@@ -356,6 +356,20 @@ def test_resume_with_another_learning_config_is_refused(
     assert code == 2 and "learner.eta" in err and "new run" in err
 
 
+def test_a_run_of_one_task_is_not_resumed_as_another(
+    run_a: Path, tmp_path: Path, capsys: Any
+) -> None:
+    run = tmp_path / "R"
+    shutil.copytree(run_a, run)
+    before = (run / "config.json").read_text()
+    other = "task.kind=tests.sim.test_task:Reach"
+    code, err = _main_err(["--resume", str(run), "--set", other], capsys)
+    assert code == 2 and "holds a run of the task 'punch'" in err and "another --out" in err
+    assert (run / "config.json").read_text() == before
+    code, err = _main_err(["--resume", str(run), "--set", "task.kind=box"], capsys)
+    assert code == 2 and "known: punch" in err
+
+
 def test_resume_to_fewer_episodes_than_trained_is_refused(
     run_a: Path, tmp_path: Path, capsys: Any
 ) -> None:

@@ -146,3 +146,24 @@ def test_a_task_plays_in_one_env() -> None:
             PunchEnv(task)
     finally:
         env.close()
+
+
+def test_tasks_are_found_by_name_or_import_path_and_an_unknown_one_lists_the_known() -> None:
+    from hoapcom.sim.tasks import UnknownTaskError, make_task, task_class, task_kinds
+
+    assert task_kinds()["punch"] is PunchTask
+    assert isinstance(make_task(TaskConfig()), PunchTask)
+    assert task_class("tests.sim.test_task:Reach") is Reach
+    with pytest.raises(UnknownTaskError, match=r"'box': no such task; known: punch"):
+        task_class("box")
+    with pytest.raises(UnknownTaskError, match="cannot import it"):
+        task_class("tests.sim.test_task:Nothing")
+    with pytest.raises(UnknownTaskError, match="not a hoapcom.sim.task.Task subclass"):
+        task_class("tests.sim.test_task:SHORT")
+    env = PunchEnv(
+        TaskConfig(kind="tests.sim.test_task:Reach", episode_length=1.0, punch_start=0.8)
+    )
+    try:
+        assert isinstance(env.task, Reach) and env.controller.arms == ("l_fist",)
+    finally:
+        env.close()
