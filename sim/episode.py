@@ -286,7 +286,8 @@ class PunchEnv:
             self._monitor()
 
     def _monitor(self) -> None:
-        """Measured CoM (fall), sole tilt and slip, ball: every ``monitor_every`` ticks."""
+        """Measured CoM (fall), sole tilt and slip, the task's monitor: every ``monitor_every``
+        ticks."""
         cfg = self.task.config
         w, out = self.world, self.outcome
         s = w.sense(contacts=False)  # the tick already read the soles
