@@ -41,7 +41,7 @@ from hoapcom.learn import LearnConfigError, LearnerConfig
 from hoapcom.learn.config import BASIS_FIELDS
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
-from hoapcom.sim.tasks import UnknownTaskError, task_class
+from hoapcom.sim.tasks import UnknownTaskError, check_kind
 from hoapcom.sim.uncertainty import UncertaintyConfig
 
 __all__ = [
@@ -218,7 +218,7 @@ class RunConfig(Config):
         except SimConfigError as exc:
             raise RunConfigError(str(exc), field="task.learning_dt") from None
         try:
-            task_class(self.task.kind)
+            check_kind(self.task.kind)
         except UnknownTaskError as exc:
             raise RunConfigError(str(exc), field="task.kind", value=self.task.kind) from None
 

@@ -1,13 +1,17 @@
 """The whole-body tasks the episode can play (:class:`hoapcom.sim.task.Task`), by name.
 
-A task is found by its ``name`` (``task.kind``), without a list to edit:
+A task is found by its name (``task.kind``), without a list to edit:
 
-- every module of this package is looked into: a :class:`~hoapcom.sim.task.Task` subclass
-  defined there with a ``name`` is a kind (the punch, :mod:`hoapcom.sim.tasks.punch`);
+- each module of this package is one task, named as the module (the punch:
+  :mod:`hoapcom.sim.tasks.punch`); it defines a :class:`~hoapcom.sim.task.Task` subclass whose
+  ``name`` is the module's;
 - another package offers its tasks under the entry-point group ``hoapcom.tasks``
   (``name = "module:Class"``);
 - ``task.kind = "module:Class"`` names a task class by its import path (a task of your own,
   importable in every worker process).
+
+The names are known without importing any task (:func:`task_names`), so checking a
+configuration loads no simulator; :func:`task_class` imports the one asked for.
 """
 
 from __future__ import annotations
@@ -15,23 +19,22 @@ from __future__ import annotations
 import importlib
 import inspect
 import pkgutil
-from functools import cache
 from importlib.metadata import entry_points
-from typing import TypeGuard
+from typing import TYPE_CHECKING, TypeGuard
 
-from hoapcom.sim.config import TaskConfig
 from hoapcom.sim.errors import SimConfigError
-from hoapcom.sim.task import Task
-from hoapcom.sim.tasks.punch import PunchOutcome, PunchTask
+
+if TYPE_CHECKING:
+    from hoapcom.sim.config import TaskConfig
+    from hoapcom.sim.task import Task
 
 __all__ = [
     "ENTRY_POINT_GROUP",
-    "PunchOutcome",
-    "PunchTask",
     "UnknownTaskError",
+    "check_kind",
     "make_task",
     "task_class",
-    "task_kinds",
+    "task_names",
 ]
 
 #: the entry-point group other packages register their tasks under
@@ -42,23 +45,42 @@ class UnknownTaskError(SimConfigError):
     """``task.kind`` names no task: the message lists the known ones."""
 
 
-@cache
-def task_kinds() -> dict[str, type[Task]]:
-    """Every task found, by name: this package's modules, then the entry points."""
-    found: dict[str, type[Task]] = {}
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        for _, cls in inspect.getmembers(module, inspect.isclass):
-            if _is_kind(cls) and cls.__module__ == module.__name__:
-                found.setdefault(cls.name, cls)
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        cls = ep.load()
-        if _is_kind(cls):
-            found.setdefault(ep.name, cls)
-    return found
+def _modules() -> list[str]:
+    return sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_"))
 
 
-def _is_kind(cls: object) -> TypeGuard[type[Task]]:
+def _entry_points() -> dict[str, object]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def task_names() -> list[str]:
+    """The known task names: this package's modules, then the entry points' (none imported)."""
+    names = _modules()
+    return names + sorted(n for n in _entry_points() if n not in names)
+
+
+def _unknown(kind: str) -> UnknownTaskError:
+    return UnknownTaskError(
+        f"task.kind = {kind!r}: no such task; known: {', '.join(task_names())} (or a task of "
+        "your own as 'module:Class')",
+        field="kind",
+        value=kind,
+    )
+
+
+def check_kind(kind: str) -> None:
+    """UnknownTaskError unless ``kind`` is a known name or an importable task class (a known
+    name is not imported)."""
+    if kind in task_names():
+        return
+    if ":" not in kind:
+        raise _unknown(kind)
+    task_class(kind)
+
+
+def _is_task(cls: object) -> TypeGuard[type[Task]]:
+    from hoapcom.sim.task import Task
+
     return (
         inspect.isclass(cls)
         and issubclass(cls, Task)
@@ -70,33 +92,37 @@ def _is_kind(cls: object) -> TypeGuard[type[Task]]:
 def task_class(kind: str) -> type[Task]:
     """The task class of ``kind``: a known name, or ``"module:Class"``; UnknownTaskError
     (with the known names) if there is none."""
-    kinds = task_kinds()
-    if kind in kinds:
-        return kinds[kind]
-    if ":" in kind:
+    if kind in _modules():
+        module = importlib.import_module(f"{__name__}.{kind}")
+        for _, cls in inspect.getmembers(module, _is_task):
+            if cls.name == kind and cls.__module__ == module.__name__:
+                return cls
+        raise UnknownTaskError(  # pragma: no cover - a broken task module
+            f"{module.__name__} defines no Task subclass named {kind!r}", field="kind", value=kind
+        )
+    points = _entry_points()
+    if kind in points:
+        cls = points[kind].load()  # type: ignore[attr-defined]
+    elif ":" in kind:
         module_name, _, attr = kind.partition(":")
         try:
             cls = getattr(importlib.import_module(module_name), attr)
         except (ImportError, AttributeError) as exc:
             raise UnknownTaskError(
                 f"task.kind = {kind!r}: cannot import it ({exc}); give an importable "
-                f"'module:Class' or one of {sorted(kinds)}",
+                f"'module:Class' or one of {task_names()}",
                 field="kind",
                 value=kind,
             ) from None
-        if not _is_kind(cls):
-            raise UnknownTaskError(
-                f"task.kind = {kind!r} is not a hoapcom.sim.task.Task subclass with a name",
-                field="kind",
-                value=kind,
-            )
-        return cls
-    raise UnknownTaskError(
-        f"task.kind = {kind!r}: no such task; known: {', '.join(sorted(kinds))} (or a task of "
-        "your own as 'module:Class')",
-        field="kind",
-        value=kind,
-    )
+    else:
+        raise _unknown(kind)
+    if not _is_task(cls):
+        raise UnknownTaskError(
+            f"task.kind = {kind!r} is not a hoapcom.sim.task.Task subclass with a name",
+            field="kind",
+            value=kind,
+        )
+    return cls
 
 
 def make_task(config: TaskConfig) -> Task:

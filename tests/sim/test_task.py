@@ -149,9 +149,13 @@ def test_a_task_plays_in_one_env() -> None:
 
 
 def test_tasks_are_found_by_name_or_import_path_and_an_unknown_one_lists_the_known() -> None:
-    from hoapcom.sim.tasks import UnknownTaskError, make_task, task_class, task_kinds
+    from hoapcom.sim.tasks import UnknownTaskError, check_kind, make_task, task_class, task_names
 
-    assert task_kinds()["punch"] is PunchTask
+    assert "punch" in task_names() and task_class("punch") is PunchTask
+    check_kind("punch")
+    check_kind("tests.sim.test_task:Reach")
+    with pytest.raises(UnknownTaskError, match="known: punch"):
+        check_kind("box")
     assert isinstance(make_task(TaskConfig()), PunchTask)
     assert task_class("tests.sim.test_task:Reach") is Reach
     with pytest.raises(UnknownTaskError, match=r"'box': no such task; known: punch"):
