@@ -28,7 +28,7 @@
 - ``render_mode``: None or ``"rgb_array"`` (:func:`hoapcom.sim.render.render_rgb`, headless).
 
 ``import hoapcom.sim`` registers it when gymnasium is installed (nothing else registers at
-import time), then::
+import time), one id per task (:func:`gym_id`: ``hoapcom/Punch-v0`` for the punch), then::
 
     import gymnasium as gym
     import hoapcom.sim  # registers "hoapcom/Punch-v0"
@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 
     from hoapcom.control.balance import BalanceConfig
 
-__all__ = ["ENV_ID", "PunchGymEnv", "register"]
+__all__ = ["ENV_ID", "PunchGymEnv", "gym_id", "register"]
 
 ENV_ID = "hoapcom/Punch-v0"
 COM_X_BOUND = 0.5  # m, observation bound on CoM x (a fall ends the episode well before)
@@ -63,7 +63,9 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
     spaces).
 
     ``task``/``balance``/``world`` configure the episode, the controller and the world
-    (defaults: the paper's values); ``action_bound`` [m/s] is the largest target velocity;
+    (defaults: the paper's values); ``kind``, which a registered id passes, is the task played
+    (``task.kind`` if None; a ``task`` of another kind than the default's is refused);
+    ``action_bound`` [m/s] is the largest target velocity;
     ``normalize_actions`` makes the action box [-1, 1]; ``render_width``, ``render_height``
     [px] and ``camera`` set the ``rgb_array`` frames.
     """
@@ -81,6 +83,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
         render_width: int = 320,
         render_height: int = 320,
         camera: Camera | None = None,
+        kind: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -92,7 +95,15 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         from hoapcom.sim.episode import PunchEnv  # PyBullet and the controller: only when built
 
-        self.task = task or TaskConfig()
+        task = task or TaskConfig()
+        if kind is not None and task.kind != kind:
+            if task.kind != TaskConfig().kind:
+                raise ValueError(
+                    f"task.kind = {task.kind!r} for the env of the task {kind!r}: make the "
+                    f"id of that task ({gym_id(task.kind)}), or leave task.kind out"
+                )
+            task = task.replace(kind=kind)
+        self.task = task
         self.render_mode = render_mode
         self.render_size = (int(render_width), int(render_height))
         self.camera = camera
@@ -165,15 +176,30 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
             self._env = None
 
 
-def register() -> bool:
-    """Register :data:`ENV_ID` with Gymnasium if it is importable; returns whether it is registered.
+def gym_id(kind: str) -> str:
+    """The Gymnasium id of the task ``kind``: ``hoapcom/<Kind>-v0`` (``punch``:
+    ``hoapcom/Punch-v0``; ``two_hand_push``: ``hoapcom/TwoHandPush-v0``)."""
+    return f"hoapcom/{''.join(part.title() for part in kind.split('_'))}-v0"
 
-    Safe to call more than once. No ``TimeLimit``: the episode terminates at its end time.
+
+def register() -> bool:
+    """Register one id per task (:func:`gym_id`; :data:`ENV_ID` for the punch) with Gymnasium
+    if it is importable; returns whether they are registered.
+
+    Safe to call more than once. No ``TimeLimit``: the episode terminates at its end time. A
+    task of your own (``task.kind = "module:Class"``) has no id: build ``PunchGymEnv(task=...)``
+    or register one with ``kwargs={"kind": ...}``.
     """
     try:
         import gymnasium
     except ImportError:  # pragma: no cover - this module imports gymnasium already
         return False
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="hoapcom.sim.gym_env:PunchGymEnv")
+    from hoapcom.sim.tasks import task_names
+
+    for kind in task_names():
+        env_id = gym_id(kind)
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id, entry_point="hoapcom.sim.gym_env:PunchGymEnv", kwargs={"kind": kind}
+            )
     return True

@@ -234,3 +234,19 @@ def test_random_actions_end_episodes_and_never_raise() -> None:
         assert not terminated
     finally:
         env.close()
+
+
+def test_each_task_has_its_id_and_the_id_decides_the_task() -> None:
+    from hoapcom.sim.gym_env import gym_id
+
+    assert gym_id("punch") == ENV_ID and gym_id("two_hand_push") == "hoapcom/TwoHandPush-v0"
+    register()
+    assert gym.registry[ENV_ID].kwargs == {"kind": "punch"}
+    reach = "tests.sim.test_task:Reach"
+    with pytest.raises(ValueError, match="for the env of the task 'punch'"):
+        PunchGymEnv(CFG.replace(kind=reach), kind="punch")
+    env = PunchGymEnv(CFG, kind=reach)  # a task of the default kind takes the id's
+    try:
+        assert env.task.kind == reach and type(env._env.task).__name__ == "Reach"
+    finally:
+        env.close()
