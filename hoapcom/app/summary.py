@@ -53,7 +53,7 @@ class TrainedSeed:
 def read_trained_seed(out: Path, seed: int) -> TrainedSeed:
     """Seed ``seed``'s tables (from its checkpoint) and final evaluation."""
     ck = read_seed_checkpoint(checkpoint_path(out, seed))
-    final = json.loads(RunFolder(out).seed(seed).final_eval_json.read_text())
+    final = RunFolder(out).seed(seed).final_eval()
     evals = table_rows(ck.payload["evals"], EVAL_COLUMNS)
     evals.append(_outcome_as_eval_row(seed, ck.episode, final["outcome"]))
     return TrainedSeed(
