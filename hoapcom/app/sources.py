@@ -149,23 +149,26 @@ def add_config_arguments(
     )
 
 
+def _read_presets() -> dict[str, str]:
+    """The presets in hoapcom/app/presets/, each with its --help line: the file's first line,
+    ``#: what it is`` (a preset is added by adding its file)."""
+    from importlib.resources import files
+
+    found = {}
+    for entry in sorted(files("hoapcom.app").joinpath("presets").iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".toml"):
+            first = entry.read_text(encoding="utf-8").partition("\n")[0]
+            if not first.startswith("#: "):
+                raise RunConfigError(  # pragma: no cover - a preset file without its help line
+                    f"preset {entry.name}: its first line must be '#: <what it is>' (the --help "
+                    "line)"
+                )
+            found[entry.name[: -len(".toml")]] = first[3:].strip()
+    return found
+
+
 #: the presets a new run can start from (hoapcom/app/presets/NAME.toml), with their --help line
-PRESETS = {
-    "cmaes": "separable CMA-ES from zero, 480 episodes then a local restart around the best "
-    "standing play for 320 (800 x 5 seeds), the stand after the episode and a heel lift "
-    "counted as falls",
-    "pgpe": "PGPE with the earlier default's rule, basis and world, 1000 episodes (that "
-    "default's global-search budget)",
-    "robust": "the default with a robust local phase: from the restart on, every candidate on 3 "
-    "worlds drawn from the [uncertainty] ranges, scored by its mean return (about 1.75x the "
-    "default's plays)",
-    "paper": "the paper's protocol (actor-critic, 10 x 10 basis, sigma 0.02, 3000 episodes x 5 "
-    "seeds, the paper's episode rule)",
-    "ppo": "Stable-Baselines3's PPO from zero on the default's task and rule, 3000 episodes x "
-    "3 seeds (needs the [rl] extra)",
-    "sac": "Stable-Baselines3's SAC from zero on the default's task and rule, 3000 episodes x "
-    "3 seeds (needs the [rl] extra)",
-}
+PRESETS = _read_presets()
 DEFAULT_PRESET = "cmaes"
 
 

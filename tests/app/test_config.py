@@ -208,3 +208,17 @@ def test_a_huge_seed_range_is_refused_before_it_is_built() -> None:
         parse_seeds("0-100000000000000")
     assert err.value.field == "run.seeds"
     assert len(parse_seeds("0-999")) == 1000
+
+
+def test_the_presets_are_the_files_of_the_presets_folder_each_with_its_help_line() -> None:
+    from importlib.resources import files
+
+    from hoapcom.app.sources import PRESETS, preset_config
+
+    folder = files("hoapcom.app").joinpath("presets")
+    names = sorted(e.name[: -len(".toml")] for e in folder.iterdir() if e.name.endswith(".toml"))
+    assert sorted(PRESETS) == names and "cmaes" in names
+    for name, what in PRESETS.items():
+        first = folder.joinpath(f"{name}.toml").read_text(encoding="utf-8").splitlines()[0]
+        assert first == f"#: {what}" and len(what) > 20
+        preset_config(name)  # each loads
