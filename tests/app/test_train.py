@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -367,7 +368,7 @@ def test_a_run_of_one_task_is_not_resumed_as_another(
     assert code == 2 and "holds a run of the task 'punch'" in err and "another --out" in err
     assert (run / "config.json").read_text() == before
     code, err = _main_err(["--resume", str(run), "--set", "task.kind=box"], capsys)
-    assert code == 2 and "known: punch" in err
+    assert code == 2 and re.search(r"known: (\w+, )*punch\b", err)
 
 
 def test_resume_to_fewer_episodes_than_trained_is_refused(

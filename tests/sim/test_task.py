@@ -154,11 +154,11 @@ def test_tasks_are_found_by_name_or_import_path_and_an_unknown_one_lists_the_kno
     assert "punch" in task_names() and task_class("punch") is PunchTask
     check_kind("punch")
     check_kind("tests.sim.test_task:Reach")
-    with pytest.raises(UnknownTaskError, match="known: punch"):
+    with pytest.raises(UnknownTaskError, match=r"known: (\w+, )*punch\b"):
         check_kind("box")
     assert isinstance(make_task(TaskConfig()), PunchTask)
     assert task_class("tests.sim.test_task:Reach") is Reach
-    with pytest.raises(UnknownTaskError, match=r"'box': no such task; known: punch"):
+    with pytest.raises(UnknownTaskError, match=r"'box': no such task; known: (\w+, )*punch\b"):
         task_class("box")
     with pytest.raises(UnknownTaskError, match="cannot import it"):
         task_class("tests.sim.test_task:Nothing")
