@@ -1,0 +1,105 @@
+"""A right-fist strike at a hanging bag: a heavy pendulum target, scored by its swing.
+
+The stroke is the punch's (the fist's x follows ``TaskConfig``'s punch reference, y and z
+held), the target is not: a sphere hung on a string of :attr:`BagTask.string_length` from a
+fixed point above it, at rest before the fist. Its mass, radius, contact and gap are the
+world's ``ball_*`` settings, so the preset (``--preset bag``: a 0.5 kg bag) and the
+``[uncertainty]`` ranges act on it as on the ball; the ball's lift that cancels gravity
+(``world.ball_gravity_compensation``) is never applied, the string holds the bag.
+
+A bag five times the ball's mass pushes back on the fist, and a pendulum's speed changes with
+its swing, so the score is the swing's, not the speed at one instant: the momentum the bag has
+at the bottom of its swing, ``m sqrt(|v|^2 + 2 g (z - z_rest))`` (energy conserved along the
+swing, no air drag), read at the end of the episode. The reward of a learning step is the
+paper's with this swing speed in place of the ball's, ``(t - 2.5 s) sqrt(|v|^2 + 2 g dz)``.
+
+The bag is struck once: from the episode's end on it no longer touches the robot, so a bag
+swinging back does not strike the robot in the stand after the episode (with the 1 m string,
+half a swing takes about 1 s, after the episode's 4.5 s). Gymnasium id:
+``hoapcom/Bag-v0``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+import pybullet as pb
+from hoapcom.sim.ball import FloatingBall
+from hoapcom.sim.errors import SimConfigError
+from hoapcom.sim.outcome import Outcome
+from hoapcom.sim.tasks.punch import PunchOutcome, PunchTask
+
+from hoapcom.robot import GRAVITY
+
+if TYPE_CHECKING:
+    from hoapcom.sim.config import TaskConfig
+    from hoapcom.sim.world import World
+
+__all__ = ["BagTask", "HangingBag"]
+
+
+class HangingBag(FloatingBall):
+    """The ball's sphere, hung from a fixed point ``string_length`` above its rest position by
+    a point-to-point constraint (a massless string that is never slack: the swing here stays
+    far below the pivot's height)."""
+
+    def __init__(self, string_length: float) -> None:
+        super().__init__()
+        self.string_length = float(string_length)
+        self.string = -1
+        self.z_rest = 0.0
+
+    def build(self, world: World) -> None:
+        super().build(world)
+        self._lift = None  # the string holds the bag, not a lift
+        pivot = self.home + np.array([0.0, 0.0, self.string_length])
+        self.string = pb.createConstraint(
+            self.body,
+            -1,
+            -1,
+            -1,
+            pb.JOINT_POINT2POINT,
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, self.string_length],
+            pivot.tolist(),
+            physicsClientId=world.client,
+        )
+        self.z_rest = float(self.home[2])
+
+    def swing_speed(self) -> float:
+        """The bag's speed at the bottom of its swing [m/s]: ``sqrt(|v|^2 + 2 g (z - z_rest))``."""
+        v = self.velocity()
+        dz = self.position()[2] - self.z_rest
+        return math.sqrt(max(0.0, float(v @ v) + 2.0 * GRAVITY * dz))
+
+
+class BagTask(PunchTask):
+    """The punch's stroke at a :class:`HangingBag` (module docstring)."""
+
+    name = "bag"
+    #: the string's length [m]: half a swing (about 1 s) outlasts the episode after the hit
+    string_length: ClassVar[float] = 1.0
+
+    def __init__(self, config: TaskConfig) -> None:
+        super().__init__(config)
+        if not 0.2 <= self.string_length <= 5.0:
+            raise SimConfigError(
+                f"BagTask.string_length = {self.string_length!r} is out of range: allowed is "
+                "0.2 to 5.0 m (a shorter string swings back into the robot within the episode)",
+                field="string_length",
+                value=self.string_length,
+            )
+        self.ball = self.bag = HangingBag(self.string_length)
+
+    def _ball_speed(self) -> float:
+        return self.bag.swing_speed()
+
+    def finish(self, world: World, outcome: Outcome) -> None:
+        assert isinstance(outcome, PunchOutcome)
+        speed = self.bag.swing_speed()
+        outcome.ball_speed = speed
+        outcome.momentum = world.config.ball_mass * speed
+        # struck once: the bag swinging back does not strike the robot in the stand
+        world.set_object_mask(self.bag.body, touches_robot=False)
