@@ -37,6 +37,7 @@ from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
 from hoapcom.sim.task import Task
+from hoapcom.sim.task_checks import check_task
 from hoapcom.sim.tasks import make_task
 from hoapcom.sim.world import World
 
@@ -98,6 +99,9 @@ class PunchEnv:
         self.done = True
         self.done_reason: str | None = None
         self.episodes = 0
+        # the task fits the robot: its references within reach, its objects clear (refused if not)
+        self._begin()
+        check_task(self.task, self.controller, self.world, self.control_dt)
 
     # ------------------------------------------------------------------------------------------
     def _begin(self) -> None:

@@ -188,6 +188,7 @@ class World:
         self.kin.update(q0)
         sole_z = self.kin.position(self.robot.feet[0])[2]
         self.objects = tuple(objects)
+        self._intangible: set[int] = set()  # object bodies that cannot touch the robot now
         tools = tuple(dict.fromkeys(n for o in self.objects for n in o.contact_links))
         self.contact_links = (*self.robot.feet, *tools)
         #: the torso's position in the standing posture, soles on the floor
@@ -315,6 +316,15 @@ class World:
         """Let the object ``body`` collide with the robot's tool links, or with nothing."""
         mask = _TOOL if touches_robot else 0
         pb.setCollisionFilterGroupMask(body, -1, _OBJECT, mask, physicsClientId=self.client)
+        if touches_robot:
+            self._intangible.discard(body)
+        else:
+            self._intangible.add(body)
+
+    def touches_robot(self, body: int) -> bool:
+        """Whether the object ``body`` can collide with the robot now (an object no
+        :meth:`set_object_mask` closed can)."""
+        return body not in self._intangible
 
     # -- episode interface ----------------------------------------------------------------------
     def save(self) -> tuple[int, float, tuple[Any, ...]]:

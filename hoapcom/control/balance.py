@@ -227,6 +227,11 @@ class BalanceController:
         """(3,) m, world: CoM of the reference model at the current targets."""
         return self.feet_world[0] - self.kin.position(self.robot.feet[0]) + self.kin.com
 
+    @property
+    def torso_rotation(self) -> np.ndarray:
+        """(3, 3): the torso's world orientation the arms' torso frame has (set at reset)."""
+        return self._R_wt.copy()
+
     # ------------------------------------------------------------------------------------------
     def tick(
         self,
