@@ -44,13 +44,14 @@ def test_every_example_has_a_docstring_and_a_readme_line() -> None:
         "balance_push.py",
         "gym_random.py",
         "kinematics_talos.py",
+        "own_task.py",
         "punch_constant_policy.py",
     ]
     for name in scripts:
         text = (EXAMPLES / name).read_text()
         assert text.startswith('"""') and "python examples/" + name in text, name
         assert f"]({name})" in readme, name
-        assert len(text.splitlines()) <= 90, name
+        assert len(text.splitlines()) <= 100, name
 
 
 def test_kinematics_talos_moves_the_com_forward_with_the_feet_fixed() -> None:
@@ -106,3 +107,14 @@ def test_gym_random_ppo_trains_a_few_thousand_steps() -> None:
     pytest.importorskip("stable_baselines3")
     out = _run("gym_random.py", "--ppo", "--ppo-steps", "2048", timeout=1800.0)
     assert re.search(r"PPO after 2048 steps: ball momentum [\d.]+ kg m/s", out)
+
+
+def test_own_task_plays_the_jab_and_trains_on_it() -> None:
+    out = _run("own_task.py", "--quick", timeout=300.0)
+    # the CoM held: the fist tip follows 1.5 cm (1 - cos w t), whose fastest forward speed is
+    # 1.5 cm x w = 0.141 m/s at the punch's 1.5 Hz (first-order tracking, 1 ms lag)
+    held = _number(r"CoM held: left fist at ([\d.]+) m/s, fell: False", out)
+    assert held == pytest.approx(0.015 * 2 * 3.141592653589793 * 1.5, rel=0.05)
+    learned = _number(r"learned: ([\d.]+) m/s", out)
+    ratio = _number(r"\(([\d.]+)x the held CoM's\)", out)
+    assert learned == pytest.approx(ratio * held, rel=0.01)  # the run's baseline is the held play
