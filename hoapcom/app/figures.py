@@ -50,6 +50,10 @@ __all__ = [
 ]
 
 
+#: the paper's (hold baseline, learned) ball momentum [kg m/s], drawn on the punch's figures
+PAPER_MOMENTA = (0.037, 0.085)
+
+
 def plot_learning_curve(
     rows: Sequence[Mapping[str, Any]],
     path: str | Path,
@@ -57,7 +61,7 @@ def plot_learning_curve(
     window: int = 50,
     baseline: float | None = None,
     learned: Mapping[int, float] | None = None,
-    paper: tuple[float, float] | None = (0.037, 0.085),
+    paper: tuple[float, float] | None = PAPER_MOMENTA,
 ) -> Path:
     """Momentum and return vs. episode, per-seed moving averages, mean and spread (Fig. 4).
 
@@ -129,7 +133,7 @@ def plot_policy_curve(
     *,
     baseline: float | None = None,
     learned: Mapping[int, float] | None = None,
-    paper: tuple[float, float] | None = (0.037, 0.085),
+    paper: tuple[float, float] | None = PAPER_MOMENTA,
 ) -> Path:
     """An episodic learner's curve: the mean policy's momentum per generation, per seed.
 
@@ -298,6 +302,8 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
     cfg = folder.config_dict()
     window = int(cfg["run"].get("moving_average_window", 50))
     baseline = folder.baseline_momentum()
+    # the paper's momenta are the punch's: another task's figures go without them
+    paper = PAPER_MOMENTA if cfg.get("task", {}).get("kind", "punch") == "punch" else None
     learned: dict[int, float] = {}
     seeds = folder.seed_folders()
     for sf in seeds:
@@ -311,7 +317,11 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
     if episodic and evals:
         written += _both(
             plot_policy_curve(
-                evals, run / "learning_curve.png", baseline=baseline, learned=learned or None
+                evals,
+                run / "learning_curve.png",
+                baseline=baseline,
+                learned=learned or None,
+                paper=paper,
             )
         )
     elif folder.metrics_csv.is_file():
@@ -328,6 +338,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                     window=window,
                     baseline=baseline,
                     learned=learned or None,
+                    paper=paper,
                 )
             )
     from hoapcom.learn import LearnerConfig, load_checkpoint

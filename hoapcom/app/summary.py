@@ -212,28 +212,31 @@ def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
     )
 
 
-def print_summary(s: dict[str, Any], out: Path) -> None:
+def print_summary(s: dict[str, Any], out: Path, paper: bool = True) -> None:
+    """Print a run's summary; ``paper``: with the paper's numbers beside (the punch's)."""
+
     def f(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
+    def ref(text: str) -> str:
+        return f"   (paper {text})" if paper else ""
+
     print(f"run folder: {out}")
-    print(
-        f"  hold baseline momentum   {f(s.get('baseline_momentum'), '.4f')} kg m/s   (paper 0.037)"
-    )
+    print(f"  hold baseline momentum   {f(s.get('baseline_momentum'), '.4f')} kg m/s{ref('0.037')}")
     print(
         f"  learned momentum         {f(s.get('learned_momentum_mean'), '.4f')} +- "
         f"{f(s.get('learned_momentum_std'), '.4f')} kg m/s over {len(s.get('seeds', []))} "
-        "seeds   (paper 0.085 +- 0.005)"
+        f"seeds{ref('0.085 +- 0.005')}"
     )
-    print(f"  ratio                    {f(s.get('ratio'), '.2f')}   (paper 2.3)")
+    print(f"  ratio                    {f(s.get('ratio'), '.2f')}{ref('2.3')}")
     rule = s.get("final_policy_rule") or {}
     if rule.get("recovery_time") or rule.get("max_foot_tilt_deg"):
-        paper = s.get("final_policy_paper_rule") or {}
+        paper_rule = s.get("final_policy_paper_rule") or {}
         print(
             f"  rule                     a fall in the {rule.get('recovery_time'):g} s stand after "
             f"the episode counts, heel lift > {rule.get('max_foot_tilt_deg'):g} deg is a fall; "
-            f"under the paper's rule: ratio {f(paper.get('ratio'), '.2f')}, "
-            f"{paper.get('falls')} falls"
+            f"under the paper's rule: ratio {f(paper_rule.get('ratio'), '.2f')}, "
+            f"{paper_rule.get('falls')} falls"
         )
     to = s.get("episodes_to_ratio") or {}
     for r, per in to.items():
@@ -265,7 +268,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
             f"{f'; none for seeds {missing}' if missing else ''})"
         )
     if s.get("learner", "actor_critic") == "actor_critic":
-        print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}   (paper ~3000)")
+        print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}{ref('~3000')}")
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
         f"{f(s.get('jump_share'), '.1%')} ({f(s.get('fall_or_jump_after_last_step_share'), '.1%')}"

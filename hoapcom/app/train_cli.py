@@ -28,6 +28,7 @@ from hoapcom.app.run_folder import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
+    RunFolder,
     TrainError,
 )
 from hoapcom.app.sources import (
@@ -259,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if old_handler is not None:
             signal.signal(signal.SIGTERM, old_handler)
-    print_summary(summary, Path(out))
+    kind = RunFolder(Path(out)).config_dict().get("task", {}).get("kind", "punch")
+    print_summary(summary, Path(out), paper=kind == "punch")  # the paper's numbers: the punch's
     return EXIT_OK
 
 

@@ -71,3 +71,40 @@ def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
         f"{rebuilt['learned_momentum_mean']:.4f} +- {rebuilt['learned_momentum_std']:.4f}" in text
     )
     assert f"ratio {rebuilt['best_evaluated_policy']['ratio']:.2f}" in text
+
+
+def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
+    rebuilt: dict, capsys, tmp_path, monkeypatch
+) -> None:
+    import json
+    import shutil
+
+    from hoapcom.app import figures
+    from hoapcom.app.summary import print_summary
+
+    print_summary(rebuilt, RUN)
+    assert "(paper 0.037)" in capsys.readouterr().out
+    # every line that can carry a paper's number: the actor-critic's converge line too
+    print_summary(dict(rebuilt, learner="actor_critic"), RUN, paper=False)
+    text = capsys.readouterr().out
+    assert "episodes to converge" in text
+    assert "paper 0." not in text and "(paper" not in text
+    assert f"ratio                    {rebuilt['ratio']:.2f}\n" in text
+    # the run's figures draw the paper's momenta for the punch only
+    drawn = []
+
+    def record(*args, paper=figures.PAPER_MOMENTA, **kwargs):
+        drawn.append(paper)
+        return tmp_path / "x.png"
+
+    monkeypatch.setattr(figures, "plot_policy_curve", record)
+    monkeypatch.setattr(figures, "plot_policy_map", lambda *a, **k: tmp_path / "m.png")
+    monkeypatch.setattr(figures, "_both", lambda png: [png])
+    for kind in ("punch", "bag"):
+        run = tmp_path / kind
+        shutil.copytree(RUN, run)
+        config = json.loads((run / "config.json").read_text())
+        config.setdefault("task", {})["kind"] = kind
+        (run / "config.json").write_text(json.dumps(config))
+        figures.make_run_figures(run)
+    assert drawn == [figures.PAPER_MOMENTA, None]
