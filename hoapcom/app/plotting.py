@@ -6,10 +6,21 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PNG_DPI", "average_label", "integer_ticks", "plot_window", "pyplot", "save_figure"]
+__all__ = [
+    "PNG_COLOURS",
+    "PNG_DPI",
+    "average_label",
+    "integer_ticks",
+    "plot_window",
+    "pyplot",
+    "save_figure",
+    "shrink_png",
+]
 
 #: resolution of the PNG copy of every figure (the PDF is vector)
 PNG_DPI = 300
+#: the PNG's palette: a line figure at 300 dpi needs no more, at a third of the file's size
+PNG_COLOURS = 256
 
 
 def pyplot() -> Any:
@@ -33,8 +44,25 @@ def save_figure(fig: Any, path: str | Path) -> tuple[Path, Path]:
     png, pdf = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=PNG_DPI)
+    shrink_png(png)
     fig.savefig(pdf)
     return png, pdf
+
+
+def shrink_png(path: str | Path) -> Path:
+    """Rewrite the opaque PNG ``path`` with a palette of :data:`PNG_COLOURS` colours (median
+    cut, no dithering: flat fills stay flat), compressed as far as zlib goes; returns it."""
+    from PIL import Image
+
+    path = Path(path)
+    with Image.open(path) as im:
+        rgb = im.convert("RGB")
+    pal = rgb.quantize(
+        colors=PNG_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
+    dpi = (PNG_DPI, PNG_DPI)
+    pal.save(path, format="PNG", optimize=True, dpi=dpi)
+    return path
 
 
 def integer_ticks(axis: Any) -> None:

@@ -210,3 +210,35 @@ def test_tradeoff_figure_places_each_policy_at_its_held_out_share(
     assert list(nominal.get_xdata()) == [80.0] and list(nominal.get_ydata()) == [2.48]
     assert list(link.get_ydata()) == [2.48, 2.1] and list(mean.get_ydata()) == [2.1]
     assert "cmaes, final" in _texts(fig) and "50 held-out worlds" in ax.get_xlabel()
+
+
+def test_a_figures_png_is_a_palette_image_close_to_its_full_colour_render(tmp_path) -> None:
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from hoapcom.app.plotting import PNG_COLOURS, PNG_DPI, pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(4, 3))
+    x = np.linspace(0, 6, 200)
+    for k in range(6):
+        ax.plot(x, np.sin(x + k), label=f"seed {k}")
+    ax.imshow(np.outer(np.linspace(0, 1, 50), np.ones(50)), extent=(0, 6, -1, 1), alpha=0.5)
+    ax.legend()
+    full = io.BytesIO()
+    fig.savefig(full, dpi=PNG_DPI, format="png")
+    png, pdf = save_figure(fig, tmp_path / "fig")
+    plt.close(fig)
+    assert pdf.is_file()
+    with Image.open(png) as im:
+        assert im.mode == "P" and len(im.getcolors()) <= PNG_COLOURS
+        small = np.asarray(im.convert("RGB"), dtype=float)
+    with Image.open(full) as im:
+        rgb = np.asarray(im.convert("RGB"), dtype=float)
+    assert small.shape == rgb.shape
+    # within a level of 255 on average, and all but one pixel in a thousand within 40 (an edge of antialiasing)
+    diff = np.abs(small - rgb)
+    assert diff.mean() < 1.0 and np.percentile(diff, 99.9) < 40
+    assert png.stat().st_size < len(full.getvalue())
