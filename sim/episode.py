@@ -75,9 +75,10 @@ class PunchEnv:
         disturbance: Callable[[float, World], None] | None = None,
     ) -> None:
         """The task (a Task, or the ``task.kind`` of these settings; default the paper's
-        punch), the balance controller's gains, the world."""
+        punch), the balance controller's gains, the world (default: the task's
+        ``world_settings`` on the defaults)."""
         self.task = task if isinstance(task, Task) else make_task(task or TaskConfig())
-        self.world_config = world or WorldConfig()
+        self.world_config = world or WorldConfig.from_dict(self.task.world_settings)
         self.ticks_per_action = check_timing(self.world_config, self.task.config)
         self.control_dt = self.world_config.control_dt
         self.balance_config = balance or BalanceConfig()

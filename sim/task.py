@@ -31,8 +31,8 @@ episode reads; :meth:`Task.new_outcome` gives the outcome a task fills (its own 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, ClassVar
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from hoapcom.sim.config import TaskConfig
@@ -54,6 +54,9 @@ class Task(ABC):
 
     #: the task's name (``task.kind``)
     name: ClassVar[str]
+    #: the world settings the task is made for (``world.*`` fields, e.g. its target's mass):
+    #: an env built without a world configuration plays in ``WorldConfig(**world_settings)``
+    world_settings: ClassVar[Mapping[str, Any]] = {}
 
     def __init__(self, config: TaskConfig) -> None:
         self.config = config

@@ -3,7 +3,8 @@
 The stroke is the punch's (the fist's x follows ``TaskConfig``'s punch reference, y and z
 held), the target is not: a sphere hung on a string of :attr:`BagTask.string_length` from a
 fixed point above it, at rest before the fist. Its mass, radius, contact and gap are the
-world's ``ball_*`` settings, so the preset (``--preset bag``: a 0.5 kg bag) and the
+world's ``ball_*`` settings, so the preset (``--preset bag``: a 0.5 kg bag, as in
+:attr:`BagTask.world_settings`, the world of an env built without one) and the
 ``[uncertainty]`` ranges act on it as on the ball; the ball's lift that cancels gravity
 (``world.ball_gravity_compensation``) is never applied, the string holds the bag.
 
@@ -22,7 +23,8 @@ half a swing takes about 1 s, after the episode's 4.5 s). Gymnasium id:
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, ClassVar
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pybullet as pb
@@ -79,6 +81,8 @@ class BagTask(PunchTask):
     """The punch's stroke at a :class:`HangingBag` (module docstring)."""
 
     name = "bag"
+    #: a 0.5 kg bag of 6 cm radius, five times the ball's mass (the ``bag`` preset's world)
+    world_settings: ClassVar[Mapping[str, Any]] = {"ball_mass": 0.5, "ball_radius": 0.06}
     #: the string's length [m]: half a swing (about 1 s) outlasts the episode after the hit
     string_length: ClassVar[float] = 1.0
 

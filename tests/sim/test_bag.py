@@ -95,6 +95,8 @@ def test_the_bag_is_known_by_name_preset_and_gym_id() -> None:
     assert dataclasses.replace(default, task=config.task, world=config.world) == config
     assert dataclasses.replace(config.task, kind="punch") == default.task
     assert dataclasses.replace(config.world, ball_mass=0.1, ball_radius=0.04) == default.world
+    # the task's own world settings are the preset's bag
+    assert dataclasses.replace(default.world, **BagTask.world_settings) == config.world
     assert "bag" in PRESETS
     assert gym_id("bag") == "hoapcom/Bag-v0"
 
@@ -105,3 +107,28 @@ def test_a_string_that_swings_back_into_the_robot_is_refused() -> None:
 
     with pytest.raises(SimConfigError, match=r"string_length = 0.1 .* 0.2 to 5.0 m"):
         ShortString(TaskConfig(kind="bag"))
+
+
+def test_an_env_of_the_bag_built_without_a_world_plays_the_bag_of_its_world_settings() -> None:
+    gym = pytest.importorskip("gymnasium")
+    import hoapcom.sim  # noqa: F401 - registers the ids
+
+    env = gym.make("hoapcom/Bag-v0")
+    try:
+        world = env.unwrapped.punch_env.world_config
+        assert (world.ball_mass, world.ball_radius) == (0.5, 0.06)
+    finally:
+        env.close()
+    plain = PunchEnv(TaskConfig(kind="bag"), world=WorldConfig())  # a world given is kept
+    try:
+        assert plain.world_config.ball_mass == 0.1
+    finally:
+        plain.close()
+
+
+def test_world_settings_that_the_world_does_not_have_are_refused() -> None:
+    class Odd(BagTask):
+        world_settings = {"bag_mass": 0.5}
+
+    with pytest.raises(SimConfigError, match="unknown WorldConfig field.*bag_mass"):
+        PunchEnv(Odd(TaskConfig(kind="bag")))
