@@ -49,6 +49,7 @@ nav:
       - Look at a play: viewing.md
       - Configuration: configuration.md
       - Kinematics on your robot: robot.md
+      - Tasks, and your own: tasks.md
       - Examples: examples.md
       - Distributed runs: distributed.md
       - When something goes wrong: reliability.md
