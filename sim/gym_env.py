@@ -49,6 +49,7 @@ from hoapcom.sim.errors import PolicyError
 
 if TYPE_CHECKING:
     from hoapcom.sim.render import Camera
+    from hoapcom.sim.task import Task
 
     from hoapcom.control.balance import BalanceConfig
 
@@ -63,7 +64,8 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
     spaces).
 
     ``task``/``balance``/``world`` configure the episode, the controller and the world
-    (defaults: the paper's values); ``kind``, which a registered id passes, is the task played
+    (defaults: the paper's values; ``task`` may be a :class:`~hoapcom.sim.task.Task` of your
+    own, played with its ``config``); ``kind``, which a registered id passes, is the task played
     (``task.kind`` if None; a ``task`` of another kind than the default's is refused);
     ``action_bound`` [m/s] is the largest target velocity;
     ``normalize_actions`` makes the action box [-1, 1]; ``render_width``, ``render_height``
@@ -74,7 +76,7 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(
         self,
-        task: TaskConfig | None = None,
+        task: TaskConfig | Task | None = None,
         balance: BalanceConfig | None = None,
         world: WorldConfig | None = None,
         render_mode: str | None = None,
@@ -94,20 +96,32 @@ class PunchGymEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"action_bound = {action_bound!r} m/s is out of range: must be in (0, 1]"
             )
         from hoapcom.sim.episode import PunchEnv  # PyBullet and the controller: only when built
+        from hoapcom.sim.task import Task
 
-        task = task or TaskConfig()
-        if kind is not None and task.kind != kind:
-            if task.kind != TaskConfig().kind:
+        played: Task | TaskConfig
+        if isinstance(task, Task):  # a task of your own, its settings in task.config
+            if kind is not None and task.name != kind:
                 raise ValueError(
-                    f"task.kind = {task.kind!r} for the env of the task {kind!r}: make the "
-                    f"id of that task ({gym_id(task.kind)}), or leave task.kind out"
+                    f"a {type(task).__name__} (task {task.name!r}) for the env of the task "
+                    f"{kind!r}: build PunchGymEnv(task=...) directly, or make {gym_id(kind)} "
+                    "with a TaskConfig"
                 )
-            task = task.replace(kind=kind)
+            played, task = task, task.config
+        else:
+            task = task or TaskConfig()
+            if kind is not None and task.kind != kind:
+                if task.kind != TaskConfig().kind:
+                    raise ValueError(
+                        f"task.kind = {task.kind!r} for the env of the task {kind!r}: make the "
+                        f"id of that task ({gym_id(task.kind)}), or leave task.kind out"
+                    )
+                task = task.replace(kind=kind)
+            played = task
         self.task = task
         self.render_mode = render_mode
         self.render_size = (int(render_width), int(render_height))
         self.camera = camera
-        self._env: PunchEnv | None = PunchEnv(self.task, balance, world)
+        self._env: PunchEnv | None = PunchEnv(played, balance, world)
         self.action_bound = float(action_bound)
         self.normalize_actions = bool(normalize_actions)
         self._scale = self.action_bound if self.normalize_actions else 1.0

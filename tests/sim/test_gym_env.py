@@ -250,3 +250,28 @@ def test_each_task_has_its_id_and_the_id_decides_the_task() -> None:
         assert env.task.kind == reach and type(env._env.task).__name__ == "Reach"
     finally:
         env.close()
+
+
+def test_a_task_instance_of_your_own_plays_in_the_gym_env() -> None:
+    import gymnasium as gym
+    from hoapcom.sim.tasks.punch import PunchTask
+
+    class Own(PunchTask):
+        name = "own"
+
+    config = TaskConfig(episode_length=3.7, punch_start=3.5)
+    task = Own(config)
+    env = PunchGymEnv(task=task)
+    try:
+        assert env.task == config and env.punch_env.task is task
+        env.reset(seed=0)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.zeros(1))
+            done = terminated or truncated
+        assert info["outcome"]["momentum"] == 0.0 and not info["outcome"]["fell"]  # ends at 3.7 s
+    finally:
+        env.close()
+    # an id decides its task: a task instance of another name is refused with the way out
+    with pytest.raises(ValueError, match=r"Own \(task 'own'\) for the env of the task 'punch'"):
+        gym.make(ENV_ID, task=Own(config))
