@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 import pybullet as pb
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing
-from hoapcom.sim.errors import PolicyError
+from hoapcom.sim.errors import PolicyError, SimConfigError
 from hoapcom.sim.outcome import Outcome, Transition
 from hoapcom.sim.policies import Policy
 from hoapcom.sim.records import MonitorRecord, Recorder, TickRecord
@@ -78,7 +78,16 @@ class PunchEnv:
         punch), the balance controller's gains, the world (default: the task's
         ``world_settings`` on the defaults)."""
         self.task = task if isinstance(task, Task) else make_task(task or TaskConfig())
-        self.world_config = world or WorldConfig.from_dict(self.task.world_settings)
+        if world is None:
+            try:
+                world = WorldConfig.from_dict(self.task.world_settings)
+            except SimConfigError as exc:
+                raise SimConfigError(
+                    f"{type(self.task).__name__}.world_settings: {exc}",
+                    field=exc.field,
+                    value=exc.value,
+                ) from None
+        self.world_config = world
         self.ticks_per_action = check_timing(self.world_config, self.task.config)
         self.control_dt = self.world_config.control_dt
         self.balance_config = balance or BalanceConfig()

@@ -228,6 +228,25 @@ def _seed_done(out: Path, config: RunConfig, seed: int, evaluate: bool) -> tuple
     return ck.episode, done
 
 
+def _world_note(config: RunConfig) -> str | None:
+    """A warning when the run's world is not the one its task is made for
+    (``Task.world_settings``, e.g. the bag's mass): the run goes on, the user may mean it."""
+    from hoapcom.sim.tasks import task_class
+
+    wanted = task_class(config.task.kind).world_settings
+    differ = {k: v for k, v in wanted.items() if getattr(config.world, k) != v}
+    if not differ:
+        return None
+    have = ", ".join(f"world.{k} = {getattr(config.world, k)!r}" for k in differ)
+    sets = " ".join(f"--set world.{k}={v!r}" for k, v in differ.items())
+    return (
+        f"warning: the task {config.task.kind!r} is made for "
+        f"{', '.join(f'world.{k} = {v!r}' for k, v in differ.items())}; this run has {have}. "
+        f"For the task's world start from its preset (--preset {config.task.kind}, if it has "
+        f"one) or add {sets}"
+    )
+
+
 def _figures(out: Path, config: RunConfig, log: Callable[[str], None]) -> list[str]:
     from hoapcom.app.figures import make_run_figures
 
@@ -339,6 +358,9 @@ def run_training(
                 (out / ".lock").unlink()  # refused before anything was written: leave no trace
                 out.rmdir()
             raise
+        note = _world_note(config)
+        if note:
+            say(note)
         baseline_due = evaluate and not RunFolder(out).baseline_current(config.baseline_settings())
         write_json_atomic(out / "config.json", config.to_dict())  # after the checks passed
         jobs: list[Job] = []

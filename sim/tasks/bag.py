@@ -14,10 +14,12 @@ at the bottom of its swing, ``m sqrt(|v|^2 + 2 g (z - z_rest))`` (energy conserv
 swing, no air drag), read at the end of the episode. The reward of a learning step is the
 paper's with this swing speed in place of the ball's, ``(t - 2.5 s) sqrt(|v|^2 + 2 g dz)``.
 
-The bag is struck once: from the episode's end on it no longer touches the robot, so a bag
-swinging back does not strike the robot in the stand after the episode (with the 1 m string,
-half a swing takes about 1 s, after the episode's 4.5 s). Gymnasium id:
-``hoapcom/Bag-v0``.
+The bag is struck once. Half a swing must outlast the episode after the stroke starts (with the
+1 m string, 1.00 s against 4.5 s - 3.5 s; a string too short for the episode is refused), and
+from the episode's end on the bag no longer touches the robot, so a bag swinging back does not
+strike the robot in the stand. ``ball_speed`` is the swing's speed at the end, as the score;
+``ball_speed_max`` the bag's highest instantaneous speed, which the swing's bottom can lie
+below. Gymnasium id: ``hoapcom/Bag-v0``.
 """
 
 from __future__ import annotations
@@ -83,17 +85,25 @@ class BagTask(PunchTask):
     name = "bag"
     #: a 0.5 kg bag of 6 cm radius, five times the ball's mass (the ``bag`` preset's world)
     world_settings: ClassVar[Mapping[str, Any]] = {"ball_mass": 0.5, "ball_radius": 0.06}
-    #: the string's length [m]: half a swing (about 1 s) outlasts the episode after the hit
+    #: the string's length [m]: half a swing (1.00 s) outlasts the episode after the stroke
+    #: starts (1.0 s), so the bag does not come back within the episode
     string_length: ClassVar[float] = 1.0
 
     def __init__(self, config: TaskConfig) -> None:
         super().__init__(config)
-        if not 0.2 <= self.string_length <= 5.0:
+        # the bag is struck after the stroke starts and comes back half a swing later: that
+        # must not be within the episode (a second blow would enter the score)
+        length = self.string_length
+        half = math.pi * math.sqrt(length / GRAVITY) if length > 0 else 0.0
+        window = config.episode_length - config.punch_start
+        if not half >= window:
             raise SimConfigError(
-                f"BagTask.string_length = {self.string_length!r} is out of range: allowed is "
-                "0.2 to 5.0 m (a shorter string swings back into the robot within the episode)",
+                f"{type(self).__name__}.string_length = {length!r} m is out of range: half a swing "
+                f"(pi sqrt(L / g) = {half:.2f} s) must outlast the episode after the stroke "
+                f"starts (episode_length - punch_start = {window:.2f} s); allowed is "
+                f"L >= {GRAVITY * (window / math.pi) ** 2:.2f} m, or a shorter episode",
                 field="string_length",
-                value=self.string_length,
+                value=length,
             )
         self.ball = self.bag = HangingBag(self.string_length)
 

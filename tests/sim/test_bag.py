@@ -101,12 +101,17 @@ def test_the_bag_is_known_by_name_preset_and_gym_id() -> None:
     assert gym_id("bag") == "hoapcom/Bag-v0"
 
 
-def test_a_string_that_swings_back_into_the_robot_is_refused() -> None:
+def test_a_string_that_swings_back_into_the_robot_within_the_episode_is_refused() -> None:
     class ShortString(BagTask):
-        string_length = 0.1
+        string_length = 0.5  # half a swing: pi sqrt(0.5 / g) = 0.71 s
 
-    with pytest.raises(SimConfigError, match=r"string_length = 0.1 .* 0.2 to 5.0 m"):
+    with pytest.raises(
+        SimConfigError, match=r"ShortString.string_length = 0.5 m .* 0.71 s\) .* 1.00 s\)"
+    ):
         ShortString(TaskConfig(kind="bag"))
+    ShortString(TaskConfig(kind="bag", episode_length=4.2))  # 0.7 s after the stroke: fits
+    with pytest.raises(SimConfigError, match=r"L >= 2.24 m"):
+        BagTask(TaskConfig(kind="bag", episode_length=5.0))  # the 1 m string, 1.5 s
 
 
 def test_an_env_of_the_bag_built_without_a_world_plays_the_bag_of_its_world_settings() -> None:
@@ -130,5 +135,19 @@ def test_world_settings_that_the_world_does_not_have_are_refused() -> None:
     class Odd(BagTask):
         world_settings = {"bag_mass": 0.5}
 
-    with pytest.raises(SimConfigError, match="unknown WorldConfig field.*bag_mass"):
+    with pytest.raises(
+        SimConfigError, match=r"Odd.world_settings: unknown WorldConfig field.*bag_mass"
+    ):
         PunchEnv(Odd(TaskConfig(kind="bag")))
+
+
+def test_a_run_of_the_bag_in_another_world_is_warned_of_with_the_fix() -> None:
+    from hoapcom.app.sources import load_run_config, preset_config
+    from hoapcom.app.train import _world_note
+
+    assert _world_note(preset_config("bag")) is None
+    assert _world_note(preset_config("cmaes")) is None  # the punch asks for no world
+    config = load_run_config(overrides=["task.kind=bag"], base=preset_config("cmaes"))
+    note = _world_note(config)
+    assert note is not None and "world.ball_mass = 0.5" in note and "= 0.1" in note
+    assert "--preset bag" in note and "--set world.ball_mass=0.5" in note
