@@ -65,11 +65,24 @@ def _check_reach(task: Task, controller: BalanceController, dt: float) -> None:
                 field="arm_targets",
                 value=len(targets),
             )
-        for frame, (position, _), root, (_, reach) in zip(
+        for frame, (position, velocity), root, (_, reach) in zip(
             frames, targets, roots, arms, strict=True
         ):
-            d = float(np.linalg.norm(np.asarray(position) - root))
-            if not d <= REACH_SLACK * reach:  # also refuses a NaN target
+            p, v = np.asarray(position, dtype=float), np.asarray(velocity, dtype=float)
+            if (
+                p.shape != (3,)
+                or v.shape != (3,)
+                or not (np.isfinite(p).all() and np.isfinite(v).all())
+            ):
+                raise SimConfigError(
+                    f"{type(task).__name__}: the target of {frame!r} at t = {t:.3f} s is "
+                    f"position {p.tolist()}, velocity {v.tolist()}: give each as 3 finite "
+                    "numbers (m, m/s, torso frame)",
+                    field="arm_targets",
+                    value=p.tolist(),
+                )
+            d = float(np.linalg.norm(p - root))
+            if not d <= REACH_SLACK * reach:
                 raise SimConfigError(
                     f"{type(task).__name__}: the target of {frame!r} at t = {t:.3f} s is "
                     f"{d:.3f} m from its arm's root, out of reach: allowed is up to "
@@ -88,7 +101,11 @@ def _check_objects(task: Task, world: World) -> None:
             continue  # an object that cannot touch the robot yet (the ball) may overlap it
         for cp in pb.getClosestPoints(body, world.body, 0.0, physicsClientId=c):
             if cp[8] < 0.0:
-                link = pb.getJointInfo(world.body, cp[4], physicsClientId=c)[12].decode()
+                link = (
+                    pb.getBodyInfo(world.body, physicsClientId=c)[0].decode()  # the base
+                    if cp[4] < 0
+                    else pb.getJointInfo(world.body, cp[4], physicsClientId=c)[12].decode()
+                )
                 raise SimConfigError(
                     f"{type(task).__name__}: its object (body {body}) overlaps the robot's "
                     f"link {link!r} by {-cp[8] * 1000:.1f} mm at t = 0: place it clear of the "

@@ -63,7 +63,7 @@ class TwoTargets(PunchTask):
 def test_a_reference_out_of_reach_or_not_a_number_or_miscounted_is_refused() -> None:
     with pytest.raises(SimConfigError, match=r"'r_fist' at t = 3.60\d s is 2\d\d\.\d+ m .*reach"):
         PunchEnv(Far(SHORT))
-    with pytest.raises(SimConfigError, match=r"'r_fist' at t = 3.60\d s is nan m"):
+    with pytest.raises(SimConfigError, match=r"'r_fist' at t = 3.60\d s is position \[nan"):
         PunchEnv(NotANumber(SHORT))
     with pytest.raises(SimConfigError, match="2 targets for its 1 arm frames"):
         PunchEnv(TwoTargets(SHORT))
@@ -109,3 +109,22 @@ def test_an_intangible_object_may_overlap_the_robot_the_ball_at_a_gap_of_zero() 
         assert not env.world.touches_robot(ball.body)
     finally:
         env.close()
+
+
+class BadShape(PunchTask):
+    def arm_targets(self, t, holds):
+        ((p, v),) = super().arm_targets(t, holds)
+        return [(p[:2], v)]
+
+
+class InfiniteVelocity(PunchTask):
+    def arm_targets(self, t, holds):
+        ((p, v),) = super().arm_targets(t, holds)
+        return [(p, v + np.array([math.inf, 0.0, 0.0]) if t > 3.6 else v)]
+
+
+def test_a_target_of_the_wrong_shape_or_not_finite_is_refused_by_name() -> None:
+    with pytest.raises(SimConfigError, match=r"'r_fist' at t = 0.000 s .* give each as 3 finite"):
+        PunchEnv(BadShape(SHORT))
+    with pytest.raises(SimConfigError, match=r"at t = 3.60\d s .*velocity \[inf, "):
+        PunchEnv(InfiniteVelocity(SHORT))
