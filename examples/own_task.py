@@ -6,7 +6,8 @@ controller, the policy's CoM-velocity steps and the fall rules. This one jabs th
 forward from the punch's start and scores the left hand's fastest forward speed in the world:
 the whole body's forward CoM motion adds to the arm's. The script plays it once with the CoM
 held, then trains one generation of the default learner on it (one worker, in this process:
-for several workers, put the task in a module they can import and name it ``"module:Class"``)::
+for several workers, or to resume or replay the run folder later, put the task in a module
+they can import and name it ``"module:Class"``: this run's records name ``__main__:Jab``)::
 
     pip install -e ".[train]"
     python examples/own_task.py --out jab_run
@@ -54,7 +55,7 @@ class Jab(Task):
         x = pb.multiplyTransforms(st[4], st[5], offset, [0, 0, 0, 1])[0][0]
         self.speed = 0.0 if self.x is None else (x - self.x) / world.config.control_dt
         self.x = x
-        if t > self.config.punch_start:
+        if self.config.punch_start < t <= self.config.episode_length:  # not in the stand
             outcome.momentum = max(outcome.momentum, self.speed)
 
     def reward(self, t, world):
