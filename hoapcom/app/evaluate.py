@@ -58,14 +58,18 @@ class EvaluateError(HoapcomError):
 
 
 def format_outcome(outcome: dict[str, Any]) -> str:
-    """A readable multi-line summary of an outcome dict."""
+    """A readable multi-line summary of an outcome dict (an evaluation's summary: the paper's
+    momenta beside a punch's)."""
 
     def num(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
+    kind = ((outcome.get("config") or {}).get("task") or {}).get("kind", "punch")
+    punch = kind == "punch"
+    paper = "   (paper: hold 0.037, learned 0.085)" if punch else ""
     lines = [
-        f"  ball momentum      {num(outcome.get('momentum'), '.4f')} kg m/s"
-        f"   (paper: hold 0.037, learned 0.085)",
+        f"  {'ball' if punch else 'target'} momentum      "
+        f"{num(outcome.get('momentum'), '.4f')} kg m/s{paper}",
         f"  hit                {outcome.get('hit')}  at t = "
         f"{num(outcome.get('hit_time'), '.3f')} s",
         f"  fell / jumped      {outcome.get('fell')} / {outcome.get('jumped')}"

@@ -39,6 +39,13 @@ def test_hold_writes_summary_with_the_required_keys(tmp_path: Path, capsys: Any)
     assert len(s["trajectory"]["t"]) == 22 and set(s["trajectory"]["action"]) == {None}
     printed = capsys.readouterr().out
     assert "ball momentum" in printed and f"{s['momentum']:.4f}" in printed
+    assert "(paper: hold 0.037" in printed
+    # another task's evaluation goes without the paper's numbers
+    from hoapcom.app.evaluate import format_outcome
+
+    s["config"]["task"]["kind"] = "bag"
+    text = format_outcome(s)
+    assert "target momentum" in text and f"{s['momentum']:.4f}" in text and "paper" not in text
 
 
 def test_snapshots_write_a_png_strip(tmp_path: Path) -> None:
