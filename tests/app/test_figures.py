@@ -238,7 +238,7 @@ def test_a_figures_png_is_a_palette_image_close_to_its_full_colour_render(tmp_pa
     with Image.open(full) as im:
         rgb = np.asarray(im.convert("RGB"), dtype=float)
     assert small.shape == rgb.shape
-    # within a level of 255 on average, and all but one pixel in a thousand within 40 (an edge of antialiasing)
+    # within a level of 255 on average, all but one pixel in a thousand within 40 (antialiasing)
     diff = np.abs(small - rgb)
     assert diff.mean() < 1.0 and np.percentile(diff, 99.9) < 40
     assert png.stat().st_size < len(full.getvalue())
