@@ -72,6 +72,7 @@ def test_the_hold_baseline_replays_bit_for_bit(env_of) -> None:
         "pgpe",  # the full model, a window basis played from the start
         "repro",  # the merged model, a compact basis played from the shared start
         "repro_fresh",  # the same default on the fresh seeds (5-9)
+        "bag",  # the second task: the hanging bag, its world from the run's config
     ],
 )
 def test_a_committed_learned_policy_replays_bit_for_bit(env_of, run: str) -> None:
