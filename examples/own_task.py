@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         sets += [f"task.{k}={v}" for k, v in short.items()]
         sets += ["learner.t_low=0.5", "learner.t_high=1.5", "task.recovery_time=0.2"]
+        sets += ["learner.population=4", "run.episodes=4"]  # one generation of 4 plays
     config = load_run_config(overrides=sets, base=preset_config("cmaes"))
     env = PunchEnv(Jab(config.task), world=config.world)
     try:

@@ -51,7 +51,7 @@ def save_figure(fig: Any, path: str | Path) -> tuple[Path, Path]:
 
 def shrink_png(path: str | Path) -> Path:
     """Rewrite the opaque PNG ``path`` with a palette of :data:`PNG_COLOURS` colours (median
-    cut, no dithering: flat fills stay flat), compressed as far as zlib goes; returns it."""
+    cut, no dithering: flat fills stay flat; about 0.25 s for a 300-dpi figure); returns it."""
     from PIL import Image
 
     path = Path(path)
@@ -61,7 +61,7 @@ def shrink_png(path: str | Path) -> Path:
         colors=PNG_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
     )
     dpi = (PNG_DPI, PNG_DPI)
-    pal.save(path, format="PNG", optimize=True, dpi=dpi)
+    pal.save(path, format="PNG", dpi=dpi)
     return path
 
 
