@@ -33,7 +33,7 @@ import pybullet as pb
 from hoapcom.sim.ball import FloatingBall
 from hoapcom.sim.errors import SimConfigError
 from hoapcom.sim.outcome import Outcome
-from hoapcom.sim.tasks.punch import PunchOutcome, PunchTask
+from hoapcom.sim.tasks.punch import PunchTask
 
 from hoapcom.robot import GRAVITY
 
@@ -111,9 +111,6 @@ class BagTask(PunchTask):
         return self.bag.swing_speed()
 
     def finish(self, world: World, outcome: Outcome) -> None:
-        assert isinstance(outcome, PunchOutcome)
-        speed = self.bag.swing_speed()
-        outcome.ball_speed = speed
-        outcome.momentum = world.config.ball_mass * speed
+        super().finish(world, outcome)  # the punch's score, with the swing speed (_ball_speed)
         # struck once: the bag swinging back does not strike the robot in the stand
         world.set_object_mask(self.bag.body, touches_robot=False)
