@@ -17,7 +17,8 @@ stand2s        a 2 s stand
 friction0.7    floor friction 0.7 instead of 1.0
 floor2e4       a softer floor: 2e4 N/m per contact point instead of 3e4
 kp250          softer servos: 250 N m/rad instead of 300
-ball0.12       a heavier ball: 0.12 kg instead of 0.1
+ball1.2x       a heavier target: 1.2x the run's ball mass (the punch's ball: 0.12 kg
+               instead of 0.1; the bag: 0.6 kg instead of 0.5)
 =============  ======================================================================
 
 One JSON line per seed goes to ``RUN/robustness/PERTURBATION_CHECKPOINT.jsonl`` (the file is
@@ -44,7 +45,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import USER_ERRORS
+from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.held_out import play_sweep, play_test_worlds
 from hoapcom.app.policy_plays import play_rows, seed_files, stand_rule
 from hoapcom.app.run_folder import (
@@ -55,17 +58,34 @@ from hoapcom.app.run_folder import (
 )
 from hoapcom.app.sources import add_config_arguments
 from hoapcom.learn import CheckpointError
+from hoapcom.sim.config import WorldConfig
 from hoapcom.sim.uncertainty import TEST_SEED
 
-#: the perturbations, as --set overrides on top of the run's configuration
-PERTURBATIONS: dict[str, tuple[str, ...]] = {
+#: the perturbations, as --set overrides on top of the run's configuration; a perturbation of
+#: the task's target is a factor on the run's own value (a (field, factor) pair of ``world``)
+PERTURBATIONS: dict[str, tuple[str, ...] | tuple[tuple[str, float]]] = {
     "nominal": (),
     "stand2s": ("task.recovery_time=2.0",),
     "friction0.7": ("world.floor_friction=0.7",),
     "floor2e4": ("world.floor_stiffness=2e4",),
     "kp250": ("world.pd_kp=250.0",),
-    "ball0.12": ("world.ball_mass=0.12",),
+    "ball1.2x": (("ball_mass", 1.2),),
 }
+
+
+def perturbation_overrides(name: str, world: WorldConfig) -> list[str]:
+    """The ``--set`` overrides of one perturbation on top of a run whose world is ``world``
+    (a factor is applied to that world's value and written so that it reads back exactly)."""
+    out = []
+    for item in PERTURBATIONS[name]:
+        if isinstance(item, str):
+            out.append(item)
+        else:
+            field, factor = item
+            out.append(f"world.{field}={factor * getattr(world, field)!r}")
+    return out
+
+
 CHECKPOINTS = ("checkpoint.npz", "best.npz", "averaged.npz")
 
 
@@ -83,9 +103,12 @@ def check_run(
     """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl."""
     paths = seed_files(run, checkpoint)
     rule = stand_rule(recovery, max_tilt)
+    world = checkpoint_run_config(
+        read_seed_checkpoint(paths[0]), config_path, [*rule, *(extra or [])]
+    ).world
     results = {}
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
-        overrides = [*rule, *PERTURBATIONS[name], *(extra or [])]
+        overrides = [*rule, *perturbation_overrides(name, world), *(extra or [])]
         rows = play_rows(paths, overrides, config_path)
         out = RunFolder(run).robustness_jsonl(name, Path(checkpoint).stem)
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))

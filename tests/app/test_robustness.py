@@ -8,11 +8,12 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hoapcom.sim.config import WorldConfig
 from hoapcom.sim.episode import run_episode
 
 from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import read_seed_checkpoint
-from hoapcom.app.robustness import PERTURBATIONS, main
+from hoapcom.app.robustness import PERTURBATIONS, main, perturbation_overrides
 
 from ..conftest import REPO
 
@@ -57,16 +58,24 @@ def test_a_line_per_seed_with_the_episode_unchanged(run: Path) -> None:
 
 
 def test_a_perturbation_changes_the_world_it_plays_in(run: Path) -> None:
-    assert main([str(run), "--perturbation", "ball0.12", "--recovery", "0.5"]) == 0
+    assert main([str(run), "--perturbation", "ball1.2x", "--recovery", "0.5"]) == 0
     (row,) = [
         json.loads(x)
-        for x in (run / "robustness" / "ball0.12_checkpoint.jsonl").read_text().splitlines()
+        for x in (run / "robustness" / "ball1.2x_checkpoint.jsonl").read_text().splitlines()
     ]
     assert "world.ball_mass=0.12" in row["overrides"] and row["max_foot_tilt_deg_rule"] == 2.0
     assert row["momentum"] != pytest.approx(0.0)
     assert set(PERTURBATIONS) == {
-        "nominal", "stand2s", "friction0.7", "floor2e4", "kp250", "ball0.12"
+        "nominal", "stand2s", "friction0.7", "floor2e4", "kp250", "ball1.2x"
     }  # fmt: skip
+
+
+def test_the_heavier_target_is_a_factor_on_the_runs_own_mass() -> None:
+    # the punch's ball: the 0.12 kg of the committed runs, to the bit; the bag's: 0.6 kg
+    assert perturbation_overrides("ball1.2x", WorldConfig()) == ["world.ball_mass=0.12"]
+    bag = WorldConfig.from_dict({"ball_mass": 0.5, "ball_radius": 0.06})
+    assert perturbation_overrides("ball1.2x", bag) == ["world.ball_mass=0.6"]
+    assert perturbation_overrides("kp250", bag) == ["world.pd_kp=250.0"]
 
 
 @pytest.mark.parametrize(
