@@ -57,6 +57,8 @@ class Task(ABC):
     #: the world settings the task is made for (``world.*`` fields, e.g. its target's mass):
     #: an env built without a world configuration plays in ``WorldConfig(**world_settings)``
     world_settings: ClassVar[Mapping[str, Any]] = {}
+    #: what the score (``outcome.momentum``) is the momentum of, as figures label it
+    score_label: ClassVar[str] = "target momentum"
 
     def __init__(self, config: TaskConfig) -> None:
         self.config = config

@@ -40,6 +40,7 @@ from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import SeedCheckpoint, read_seed_checkpoint
 from hoapcom.app.config import RunConfig
 from hoapcom.app.looks import LookRequest, look_at_play, policy_label
+from hoapcom.app.paper import paper_numbers, task_kind
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     SUMMARY_KEYS,
@@ -64,9 +65,14 @@ def format_outcome(outcome: dict[str, Any]) -> str:
     def num(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
-    kind = ((outcome.get("config") or {}).get("task") or {}).get("kind", "punch")
-    punch = kind == "punch"
-    paper = "   (paper: hold 0.037, learned 0.085)" if punch else ""
+    punch = task_kind(outcome.get("config")) == "punch"
+    numbers = paper_numbers(task_kind(outcome.get("config")))
+    paper = (
+        f"   (paper: hold {numbers['baseline_momentum']:g}, learned "
+        f"{numbers['learned_momentum']:g})"
+        if numbers
+        else ""
+    )
     lines = [
         f"  {'ball' if punch else 'target'} momentum      "
         f"{num(outcome.get('momentum'), '.4f')} kg m/s{paper}",

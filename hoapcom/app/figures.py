@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.analysis import moving_average, seed_curves
+from hoapcom.app.paper import PAPER_MOMENTA, paper_numbers, task_kind
 from hoapcom.app.plotting import (
     average_label,
     integer_ticks,
@@ -50,8 +51,15 @@ __all__ = [
 ]
 
 
-#: the paper's (hold baseline, learned) ball momentum [kg m/s], drawn on the punch's figures
-PAPER_MOMENTA = (0.037, 0.085)
+def score_label(kind: str) -> str:
+    """What a task's score is the momentum of, for the axes (its ``Task.score_label``); a
+    task that cannot be imported here gets the generic label."""
+    from hoapcom.sim.tasks import UnknownTaskError, task_class
+
+    try:
+        return task_class(kind).score_label
+    except UnknownTaskError:
+        return "target momentum"
 
 
 def plot_learning_curve(
@@ -62,6 +70,7 @@ def plot_learning_curve(
     baseline: float | None = None,
     learned: Mapping[int, float] | None = None,
     paper: tuple[float, float] | None = PAPER_MOMENTA,
+    score: str = "ball momentum",
 ) -> Path:
     """Momentum and return vs. episode, per-seed moving averages, mean and spread (Fig. 4).
 
@@ -69,8 +78,10 @@ def plot_learning_curve(
     moving-average window, drawn as :func:`plot_window` adapts it to the run's length;
     ``baseline`` [kg m/s] the hold run; ``learned`` the deterministic final momentum per seed
     (drawn as markers at the end); ``paper`` the paper's (baseline, learned) momentum as dotted
-    lines (None: omitted). The return is the sum of the step rewards ``(t - 2.5 s) |v_ball|``
-    [m] (a fall or jump: -5). Writes ``path`` as PNG and PDF; returns the PNG's path.
+    lines (None: omitted); ``score`` what the momentum is of (the task's
+    :attr:`~hoapcom.sim.task.Task.score_label`). The return is the sum of the step rewards
+    (the punch's: ``(t - 2.5 s) |v_ball|`` [m]; a fall or jump: -5). Writes ``path`` as PNG
+    and PDF; returns the PNG's path.
     """
     plt = pyplot()
     path = Path(path)
@@ -78,7 +89,7 @@ def plot_learning_curve(
     _, mom = seed_curves(rows, "momentum")
     w = plot_window(window, mom.shape[1] if mom.size else 0)
     for ax, key, label in (
-        (axes[0], "momentum", "ball momentum [kg m/s]"),
+        (axes[0], "momentum", f"{score} [kg m/s]"),
         (axes[1], "return", "episode return [m]"),
     ):
         seeds, arr = seed_curves(rows, key)
@@ -117,7 +128,7 @@ def plot_learning_curve(
                     ms=6,
                     label="deterministic policy",
                 )
-            ax.set_title(f"ball momentum and return during learning, {average_label(w)}")
+            ax.set_title(f"{score} and return during learning, {average_label(w)}")
             ax.legend(fontsize=7, ncol=2, loc="best")
     axes[1].set_xlabel("episode")
     integer_ticks(axes[1].xaxis)
@@ -134,12 +145,14 @@ def plot_policy_curve(
     baseline: float | None = None,
     learned: Mapping[int, float] | None = None,
     paper: tuple[float, float] | None = PAPER_MOMENTA,
+    score: str = "ball momentum",
 ) -> Path:
     """An episodic learner's curve: the mean policy's momentum per generation, per seed.
 
     ``evals`` are evals.csv rows (seed, episode = training episodes before the play,
     momentum, fell, jumped); a play that fell or jumped is drawn as a cross. ``learned``: the
-    final mean's momentum per seed (markers at the end). Returns the PNG's path (and writes
+    final mean's momentum per seed (markers at the end); ``score`` what the momentum is of.
+    Returns the PNG's path (and writes
     the PDF).
     """
     plt = pyplot()
@@ -173,8 +186,8 @@ def plot_policy_curve(
         ax.plot([end] * len(learned), list(learned.values()), "k^", ms=6, label="final policy")
     ax.set_xlabel("training episodes")
     integer_ticks(ax.xaxis)
-    ax.set_ylabel("ball momentum of the mean policy [kg m/s]")
-    ax.set_title("ball momentum of the mean policy, played every generation (x: fell or jumped)")
+    ax.set_ylabel(f"{score} of the mean policy [kg m/s]")
+    ax.set_title(f"{score} of the mean policy, played every generation (x: fell or jumped)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="best")
     fig.tight_layout()
@@ -303,7 +316,8 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
     window = int(cfg["run"].get("moving_average_window", 50))
     baseline = folder.baseline_momentum()
     # the paper's momenta are the punch's: another task's figures go without them
-    paper = PAPER_MOMENTA if cfg.get("task", {}).get("kind", "punch") == "punch" else None
+    paper = PAPER_MOMENTA if paper_numbers(task_kind(cfg)) else None
+    score = score_label(task_kind(cfg))
     learned: dict[int, float] = {}
     seeds = folder.seed_folders()
     for sf in seeds:
@@ -322,6 +336,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                 baseline=baseline,
                 learned=learned or None,
                 paper=paper,
+                score=score,
             )
         )
     elif folder.metrics_csv.is_file():
@@ -339,6 +354,7 @@ def make_run_figures(run_dir: str | Path) -> list[Path]:
                     baseline=baseline,
                     learned=learned or None,
                     paper=paper,
+                    score=score,
                 )
             )
     from hoapcom.learn import LearnerConfig, load_checkpoint

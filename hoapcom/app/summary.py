@@ -12,6 +12,7 @@ from typing import Any
 from hoapcom.app.analysis import CONVERGENCE_DEFINITION, convergence
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
+from hoapcom.app.paper import paper_numbers
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
@@ -24,14 +25,6 @@ from hoapcom.app.run_folder import (
     table_rows,
 )
 from hoapcom.app.selections import selection_summaries
-
-PAPER = {
-    "baseline_momentum": 0.037,
-    "learned_momentum": 0.085,
-    "learned_std": 0.005,
-    "ratio": 2.3,
-    "episodes_to_converge": 3000,
-}
 
 
 @dataclass(frozen=True)
@@ -157,7 +150,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
         "wall_seconds": wall_total,
         "sittings": len(sittings),
         "machine": machine_info(),
-        "paper": PAPER,
+        "paper": paper_numbers(config.task.kind),
     }
     return finite_json(summary)
 
@@ -212,8 +205,10 @@ def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
     )
 
 
-def print_summary(s: dict[str, Any], out: Path, paper: bool = True) -> None:
-    """Print a run's summary; ``paper``: with the paper's numbers beside (the punch's)."""
+def print_summary(s: dict[str, Any], out: Path) -> None:
+    """Print a run's summary, with the paper's numbers beside where it carries them (a
+    punch's: :func:`hoapcom.app.paper.paper_numbers`)."""
+    paper = s.get("paper") is not None
 
     def f(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)

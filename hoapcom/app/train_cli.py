@@ -28,7 +28,6 @@ from hoapcom.app.run_folder import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
-    RunFolder,
     TrainError,
 )
 from hoapcom.app.sources import (
@@ -260,8 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if old_handler is not None:
             signal.signal(signal.SIGTERM, old_handler)
-    kind = RunFolder(Path(out)).config_dict().get("task", {}).get("kind", "punch")
-    print_summary(summary, Path(out), paper=kind == "punch")  # the paper's numbers: the punch's
+    print_summary(summary, Path(out))
     return EXIT_OK
 
 

@@ -83,6 +83,7 @@ class BagTask(PunchTask):
     """The punch's stroke at a :class:`HangingBag` (module docstring)."""
 
     name = "bag"
+    score_label = "bag swing momentum"
     #: a 0.5 kg bag of 6 cm radius, five times the ball's mass (the ``bag`` preset's world)
     world_settings: ClassVar[Mapping[str, Any]] = {"ball_mass": 0.5, "ball_radius": 0.06}
     #: the string's length [m]: half a swing (1.00 s) outlasts the episode after the stroke

@@ -42,6 +42,7 @@ class PunchTask(Task):
     """The right-fist punch at the floating ball (module docstring)."""
 
     name = "punch"
+    score_label = "ball momentum"
 
     def __init__(self, config: TaskConfig) -> None:
         super().__init__(config)

@@ -85,7 +85,7 @@ def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
     print_summary(rebuilt, RUN)
     assert "(paper 0.037)" in capsys.readouterr().out
     # every line that can carry a paper's number: the actor-critic's converge line too
-    print_summary(dict(rebuilt, learner="actor_critic"), RUN, paper=False)
+    print_summary(dict(rebuilt, learner="actor_critic", paper=None), RUN)
     text = capsys.readouterr().out
     assert "episodes to converge" in text
     assert "paper 0." not in text and "(paper" not in text
@@ -93,8 +93,8 @@ def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
     # the run's figures draw the paper's momenta for the punch only
     drawn = []
 
-    def record(*args, paper=figures.PAPER_MOMENTA, **kwargs):
-        drawn.append(paper)
+    def record(*args, paper=figures.PAPER_MOMENTA, score="ball momentum", **kwargs):
+        drawn.append((paper, score))
         return tmp_path / "x.png"
 
     monkeypatch.setattr(figures, "plot_policy_curve", record)
@@ -107,4 +107,19 @@ def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
         config.setdefault("task", {})["kind"] = kind
         (run / "config.json").write_text(json.dumps(config))
         figures.make_run_figures(run)
-    assert drawn == [figures.PAPER_MOMENTA, None]
+    # and label the score as the task's
+    assert drawn == [(figures.PAPER_MOMENTA, "ball momentum"), (None, "bag swing momentum")]
+
+
+def test_the_summary_carries_the_papers_numbers_for_the_punch_only() -> None:
+    from hoapcom.app.paper import PAPER, paper_numbers, task_kind
+
+    config = json.loads((RUN / "config.json").read_text())
+    assert task_kind(config) == "punch" and task_kind({}) == "punch"
+    assert (
+        paper_numbers("punch") == PAPER == json.loads((RUN / "summary.json").read_text())["paper"]
+    )
+    assert paper_numbers("bag") is None
+    bag = REPO / "docs" / "results" / "bag"
+    assert task_kind(json.loads((bag / "config.json").read_text())) == "bag"
+    assert json.loads((bag / "summary.json").read_text())["paper"] is None
