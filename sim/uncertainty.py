@@ -53,6 +53,7 @@ __all__ = [
     "draw_worlds",
     "sweep_points",
     "held_out_generator",
+    "objective_words",
     "training_generator",
 ]
 
@@ -184,6 +185,19 @@ class UncertaintyConfig(Config):
             else:
                 point[name] = float(rng.uniform(lo, hi))
         return point
+
+
+def objective_words(
+    worlds: int, draw: str, aggregate: str, cvar_fraction: float | None = None
+) -> str:
+    """A robust objective in words, e.g. ``on 3 drawn corner worlds (min)``; a candidate on one
+    world has no aggregate (``on 1 drawn corner world``); a CVaR's share where it is given."""
+    corner = " corner" if draw == "corners" else ""
+    if worlds == 1:
+        return f"on 1 drawn{corner} world"
+    share = aggregate == "cvar" and cvar_fraction is not None
+    how = aggregate + (f" of the worst {cvar_fraction:g}" if share else "")
+    return f"on {worlds} drawn{corner} worlds ({how})"
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
 from hoapcom.errors import HoapcomError
 from hoapcom.learn.config import EPISODIC_KINDS
+from hoapcom.sim.uncertainty import objective_words
 
 
 class CompareError(HoapcomError):
@@ -100,6 +101,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "worlds": cfg.uncertainty.worlds,  # 0: scored in the nominal world alone
         "aggregate": cfg.uncertainty.aggregate if cfg.uncertainty.worlds else None,
         "training_draw": cfg.uncertainty.training_draw if cfg.uncertainty.worlds else None,
+        "cvar_fraction": cfg.uncertainty.cvar_fraction if cfg.uncertainty.worlds else None,
         "worlds_from_episode": cfg.uncertainty.from_episodes if cfg.uncertainty.worlds else None,
         "episodes_per_seed": episodes,
         "baseline_momentum": base,
@@ -202,8 +204,12 @@ def _kind(row: dict[str, Any]) -> str:
     """The learner, and its objective when that is not the nominal world alone."""
     kind = str(row["learner"])
     if row.get("worlds"):
-        corner = " corner" if row.get("training_draw") == "corners" else ""
-        kind += f" on {row['worlds']} drawn{corner} worlds ({row['aggregate']})"
+        kind += " " + objective_words(
+            row["worlds"],
+            str(row.get("training_draw")),
+            str(row["aggregate"]),
+            row.get("cvar_fraction"),
+        )
         if row.get("worlds_from_episode"):
             kind += f" from episode {row['worlds_from_episode']}"
     return kind

@@ -42,7 +42,7 @@ from hoapcom.learn.config import BASIS_FIELDS
 from hoapcom.sim.config import TaskConfig, WorldConfig, check_timing, split_sim
 from hoapcom.sim.errors import SimConfigError
 from hoapcom.sim.tasks import UnknownTaskError, check_kind
-from hoapcom.sim.uncertainty import UncertaintyConfig
+from hoapcom.sim.uncertainty import UncertaintyConfig, objective_words
 
 __all__ = [
     "MAX_SEEDS",
@@ -323,11 +323,10 @@ class RunConfig(Config):
                 )
             u = self.uncertainty
             if u.worlds:
-                corner = " corner" if u.training_draw == "corners" else ""
+                words = objective_words(u.worlds, u.training_draw, u.aggregate, u.cvar_fraction)
                 rule.append(
-                    f"each candidate on {u.worlds} drawn{corner} worlds ({u.aggregate}"
-                    + (f" of the worst {u.cvar_fraction:g}" if u.aggregate == "cvar" else "")
-                    + (f") from episode {u.from_episodes}" if u.from_episodes else ")")
+                    f"each candidate {words}"
+                    + (f" from episode {u.from_episodes}" if u.from_episodes else "")
                 )
             if c.tilt_constraint_deg:
                 rule.append(

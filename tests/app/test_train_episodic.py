@@ -521,3 +521,17 @@ def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
     assert _name({"learner": "pgpe", "seeds": [0, 2]}, shared=True) == "pgpe (seeds 0, 2)"
     robust = {"learner": "cmaes", "seeds": [0, 1], "worlds": 3, "aggregate": "cvar"}
     assert _name(robust, shared=False) == "cmaes on 3 drawn worlds (cvar)"
+    robust.update(cvar_fraction=0.5, worlds_from_episode=480)
+    assert (
+        _name(robust, shared=False)
+        == "cmaes on 3 drawn worlds (cvar of the worst 0.5) from episode 480"
+    )
+    # one world per candidate has no aggregate to name
+    one = {
+        "learner": "cmaes",
+        "seeds": [0],
+        "worlds": 1,
+        "aggregate": "min",
+        "training_draw": "corners",
+    }
+    assert _name(one, shared=False) == "cmaes on 1 drawn corner world"
