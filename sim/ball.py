@@ -11,7 +11,7 @@ radius, contact and gap are the ``world.ball_*`` settings.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import pybullet as pb
@@ -31,6 +31,9 @@ class FloatingBall:
     """The soft ball before the fist (module docstring); ``body`` is its PyBullet body."""
 
     contact_links = STRIKER_LINKS
+    #: whether the lift that cancels the ball's weight acts (where
+    #: ``world.ball_gravity_compensation`` asks for it); a ball held otherwise sets it False
+    lifted: ClassVar[bool] = True
 
     def __init__(self) -> None:
         self.world: World | None = None
@@ -73,7 +76,8 @@ class FloatingBall:
         self._strikers = tuple(sorted({world.carrier(n) for n in self.contact_links}))
         self.released = False
         world.set_object_mask(self.body, touches_robot=False)
-        self._lift = [0.0, 0.0, cfg.ball_mass * GRAVITY] if cfg.ball_gravity_compensation else None
+        lift = cfg.ball_gravity_compensation and self.lifted
+        self._lift = [0.0, 0.0, cfg.ball_mass * GRAVITY] if lift else None
         # Until the release nothing touches the ball and the lift cancels its weight exactly
         # (the same product m g on both sides), so it rests where it is: its position, read
         # once, is where the lift acts (bit-identical to reading it every physics step).

@@ -47,7 +47,9 @@ __all__ = ["BagTask", "HangingBag"]
 class HangingBag(FloatingBall):
     """The ball's sphere, hung from a fixed point ``string_length`` above its rest position by
     a point-to-point constraint (a massless string that is never slack: the swing here stays
-    far below the pivot's height)."""
+    far below the pivot's height), with no lift: the string holds it."""
+
+    lifted = False
 
     def __init__(self, string_length: float) -> None:
         super().__init__()
@@ -57,7 +59,6 @@ class HangingBag(FloatingBall):
 
     def build(self, world: World) -> None:
         super().build(world)
-        self._lift = None  # the string holds the bag, not a lift
         pivot = self.home + np.array([0.0, 0.0, self.string_length])
         self.string = pb.createConstraint(
             self.body,
