@@ -68,6 +68,7 @@ class RecordedEpisode:
     max_foot_tilt_deg: float  # deg: the heel rule (0: off)
     fall_margin: float  # m
     extra: dict[str, Any] = field(default_factory=dict)
+    score_label: str = "ball momentum"  # what outcome.momentum is of (the task's score_label)
 
 
 def record_episode(
@@ -96,4 +97,5 @@ def record_episode(
         recovery_time=float(task.recovery_time),
         max_foot_tilt_deg=float(task.max_foot_tilt_deg),
         fall_margin=float(task.fall_margin),
+        score_label=env.task.score_label,
     )

@@ -32,6 +32,7 @@ from hoapcom.app.config import RunConfig
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
+from hoapcom.app.task_reference import ratio_axis
 from hoapcom.errors import HoapcomError
 from hoapcom.learn.config import EPISODIC_KINDS
 from hoapcom.sim.uncertainty import objective_words
@@ -98,6 +99,7 @@ def run_row(run: Path) -> dict[str, Any]:
             "max_foot_tilt_deg": cfg.task.max_foot_tilt_deg,
         },
         "seeds": seeds,
+        "task": cfg.task.kind,
         "worlds": cfg.uncertainty.worlds,  # 0: scored in the nominal world alone
         "aggregate": cfg.uncertainty.aggregate if cfg.uncertainty.worlds else None,
         "training_draw": cfg.uncertainty.training_draw if cfg.uncertainty.worlds else None,
@@ -281,6 +283,8 @@ def plot_curves(
     """
     from hoapcom.app.plotting import pyplot
 
+    label, paper = ratio_axis(r.get("task", "punch") for r in rows)
+
     plt = pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), sharey=True)
     axes = np.atleast_1d(axes)
@@ -322,13 +326,14 @@ def plot_curves(
             label="mean over seeds",
         )
         ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
-        ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
+        if paper is not None:
+            ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
         title = _name(row, [_kind(r) for r in rows].count(_kind(row)) > 1)
         ax.set_title(f"{title}, {row['basis']} basis\n({what})", fontsize=9)
         ax.set_xlabel("training episodes per seed")
         integer_ticks(ax.xaxis)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("ball momentum / hold baseline [-]")
+    axes[0].set_ylabel(label)
     axes[0].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     written = list(save_figure(fig, path_stem))
@@ -361,10 +366,12 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
         if h.get("ratio_mean") is not None:
             ax.plot([share, share], [ratio, h["ratio_mean"]], color=c, lw=1.0)
             ax.plot([share], [h["ratio_mean"]], "o", mfc="none", color=c, ms=7)
-    ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
+    label, paper = ratio_axis(r.get("task", "punch") for r in rows)
+    if paper is not None:
+        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
     worlds = points[0][3]["worlds"]
     ax.set_xlabel(f"plays standing on the {worlds} held-out worlds [%]")
-    ax.set_ylabel("ball momentum / hold baseline [-]")
+    ax.set_ylabel(label)
     ax.set_title("filled: the nominal world; hollow: the mean over the held-out worlds", fontsize=9)
     ax.set_xlim(-3, 103)
     ax.grid(alpha=0.3)

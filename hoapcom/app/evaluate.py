@@ -40,7 +40,6 @@ from hoapcom.app.adapters import LearnedPolicy, build_env, make_scaler
 from hoapcom.app.checkpoints import SeedCheckpoint, read_seed_checkpoint
 from hoapcom.app.config import RunConfig
 from hoapcom.app.looks import LookRequest, look_at_play, policy_label
-from hoapcom.app.paper import paper_numbers, task_kind
 from hoapcom.app.rollouts import play
 from hoapcom.app.run_folder import (
     SUMMARY_KEYS,
@@ -48,6 +47,7 @@ from hoapcom.app.run_folder import (
     write_json_atomic,
 )
 from hoapcom.app.sources import load_run_config
+from hoapcom.app.task_reference import paper_numbers, score_label, task_kind
 from hoapcom.errors import HoapcomError
 from hoapcom.learn import ActorCritic, DeterministicPolicy
 
@@ -65,8 +65,8 @@ def format_outcome(outcome: dict[str, Any]) -> str:
     def num(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
-    punch = task_kind(outcome.get("config")) == "punch"
-    numbers = paper_numbers(task_kind(outcome.get("config")))
+    kind = task_kind(outcome.get("config"))
+    numbers = paper_numbers(kind)
     paper = (
         f"   (paper: hold {numbers['baseline_momentum']:g}, learned "
         f"{numbers['learned_momentum']:g})"
@@ -74,8 +74,7 @@ def format_outcome(outcome: dict[str, Any]) -> str:
         else ""
     )
     lines = [
-        f"  {'ball' if punch else 'target'} momentum      "
-        f"{num(outcome.get('momentum'), '.4f')} kg m/s{paper}",
+        f"  {score_label(kind):<19}{num(outcome.get('momentum'), '.4f')} kg m/s{paper}",
         f"  hit                {outcome.get('hit')}  at t = "
         f"{num(outcome.get('hit_time'), '.3f')} s",
         f"  fell / jumped      {outcome.get('fell')} / {outcome.get('jumped')}"

@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.analysis import moving_average, seed_curves
-from hoapcom.app.paper import PAPER_MOMENTA, paper_numbers, task_kind
 from hoapcom.app.plotting import (
     average_label,
     integer_ticks,
@@ -40,6 +39,7 @@ from hoapcom.app.plotting import (
     save_figure,
 )
 from hoapcom.app.run_folder import RunFolder
+from hoapcom.app.task_reference import PAPER_MOMENTA, paper_numbers, score_label, task_kind
 from hoapcom.learn.config import EPISODIC_KINDS, RL_KINDS
 
 __all__ = [
@@ -49,17 +49,6 @@ __all__ = [
     "plot_policy_map",
     "plot_trajectory",
 ]
-
-
-def score_label(kind: str) -> str:
-    """What a task's score is the momentum of, for the axes (its ``Task.score_label``); a
-    task that cannot be imported here gets the generic label."""
-    from hoapcom.sim.tasks import UnknownTaskError, task_class
-
-    try:
-        return task_class(kind).score_label
-    except UnknownTaskError:
-        return "target momentum"
 
 
 def plot_learning_curve(

@@ -42,6 +42,7 @@ import json
 import math
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -73,17 +74,19 @@ PERTURBATIONS: dict[str, tuple[str, ...] | tuple[tuple[str, float]]] = {
 }
 
 
-def perturbation_overrides(name: str, world: WorldConfig) -> list[str]:
+def perturbation_overrides(name: str, world: WorldConfig, extra: Sequence[str] = ()) -> list[str]:
     """The ``--set`` overrides of one perturbation on top of a run whose world is ``world``
-    (a factor is applied to that world's value and written so that it reads back exactly)."""
-    out = []
+    (with the user's ``extra`` applied), in the order they apply: a fixed value before the
+    user's overrides, which may change it; a factor on the world's value after them, applied to
+    the world as the user set it (written so that it reads back exactly)."""
+    fixed, scaled = [], []
     for item in PERTURBATIONS[name]:
         if isinstance(item, str):
-            out.append(item)
+            fixed.append(item)
         else:
             field, factor = item
-            out.append(f"world.{field}={factor * getattr(world, field)!r}")
-    return out
+            scaled.append(f"world.{field}={factor * getattr(world, field)!r}")
+    return [*fixed, *extra, *scaled]
 
 
 CHECKPOINTS = ("checkpoint.npz", "best.npz", "averaged.npz")
@@ -100,7 +103,9 @@ def check_run(
     config_path: str | None = None,
     log: Any = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl."""
+    """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl. A factor
+    (``ball1.2x``) scales the world of the run's first seed with ``extra`` on it: the seeds of
+    a run share their world."""
     paths = seed_files(run, checkpoint)
     rule = stand_rule(recovery, max_tilt)
     world = checkpoint_run_config(
@@ -108,7 +113,7 @@ def check_run(
     ).world
     results = {}
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
-        overrides = [*rule, *perturbation_overrides(name, world), *(extra or [])]
+        overrides = [*rule, *perturbation_overrides(name, world, extra or [])]
         rows = play_rows(paths, overrides, config_path)
         out = RunFolder(run).robustness_jsonl(name, Path(checkpoint).stem)
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))

@@ -12,7 +12,6 @@ from typing import Any
 from hoapcom.app.analysis import CONVERGENCE_DEFINITION, convergence
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig
-from hoapcom.app.paper import paper_numbers
 from hoapcom.app.run_folder import (
     EVAL_COLUMNS,
     METRICS_COLUMNS,
@@ -25,6 +24,7 @@ from hoapcom.app.run_folder import (
     table_rows,
 )
 from hoapcom.app.selections import selection_summaries
+from hoapcom.app.task_reference import paper_numbers
 
 
 @dataclass(frozen=True)
@@ -207,23 +207,28 @@ def falls_after_last_step(rows: list[list[Any]], config: RunConfig) -> int:
 
 def print_summary(s: dict[str, Any], out: Path) -> None:
     """Print a run's summary, with the paper's numbers beside where it carries them (a
-    punch's: :func:`hoapcom.app.paper.paper_numbers`)."""
-    paper = s.get("paper") is not None
+    punch's: :func:`hoapcom.app.task_reference.paper_numbers`)."""
+    paper = s.get("paper")
 
     def f(v: Any, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
-    def ref(text: str) -> str:
-        return f"   (paper {text})" if paper else ""
+    def ref(*keys: str, pre: str = "") -> str:
+        if not paper:
+            return ""
+        return f"   (paper {pre}{' +- '.join(format(paper[k], 'g') for k in keys)})"
 
     print(f"run folder: {out}")
-    print(f"  hold baseline momentum   {f(s.get('baseline_momentum'), '.4f')} kg m/s{ref('0.037')}")
+    print(
+        f"  hold baseline momentum   {f(s.get('baseline_momentum'), '.4f')} kg m/s"
+        + ref("baseline_momentum")
+    )
     print(
         f"  learned momentum         {f(s.get('learned_momentum_mean'), '.4f')} +- "
         f"{f(s.get('learned_momentum_std'), '.4f')} kg m/s over {len(s.get('seeds', []))} "
-        f"seeds{ref('0.085 +- 0.005')}"
+        f"seeds{ref('learned_momentum', 'learned_std')}"
     )
-    print(f"  ratio                    {f(s.get('ratio'), '.2f')}{ref('2.3')}")
+    print(f"  ratio                    {f(s.get('ratio'), '.2f')}{ref('ratio')}")
     rule = s.get("final_policy_rule") or {}
     if rule.get("recovery_time") or rule.get("max_foot_tilt_deg"):
         paper_rule = s.get("final_policy_paper_rule") or {}
@@ -263,7 +268,10 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
             f"{f'; none for seeds {missing}' if missing else ''})"
         )
     if s.get("learner", "actor_critic") == "actor_critic":
-        print(f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}{ref('~3000')}")
+        print(
+            f"  episodes to converge     {f(s.get('episodes_to_converge'), 'd')}"
+            + ref("episodes_to_converge", pre="~")
+        )
     print(
         f"  falls / jumps (training) {f(s.get('fall_share'), '.1%')} / "
         f"{f(s.get('jump_share'), '.1%')} ({f(s.get('fall_or_jump_after_last_step_share'), '.1%')}"

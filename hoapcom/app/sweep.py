@@ -62,6 +62,7 @@ from hoapcom.app.run_folder import (
 )
 from hoapcom.app.sources import DEFAULT_PRESET, PRESETS, preset_config, read_config_file
 from hoapcom.app.summary import RATIO_MILESTONES
+from hoapcom.app.task_reference import ratio_axis
 from hoapcom.app.train import run_training
 from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 
@@ -425,14 +426,16 @@ def plot_sweep(sweep: Sweep, rows: list[dict[str, Any]], stem: Path) -> list[Pat
             label=label or None,
         )
     ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
-    ax.axhline(2.3, color="0.3", ls=":", lw=1.0, label="paper: 2.3x")
+    label, paper = ratio_axis(p.config.task.kind for p in sweep.points)
+    if paper is not None:
+        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
     if numeric and xs_all and min(xs_all) > 0 and max(xs_all) >= 4 * min(xs_all):
         ax.set_xscale("log")
     if not numeric:
         ax.set_xticks(range(len(cats)), cats)
     seeds = {r["seeds"] for r in done}
     ax.set_xlabel(sweep.x)
-    ax.set_ylabel("final policy's ball momentum / hold baseline")
+    ax.set_ylabel(f"final policy's {label}")
     ax.set_title(
         f"{sweep.path.stem}: mean +- std over seeds {', '.join(sorted(seeds)) or '-'}", fontsize=9
     )

@@ -43,7 +43,7 @@ def trace_verdict(recorded: RecordedEpisode) -> str:
             f" through the {recorded.recovery_time:g} s stand" if recorded.recovery_time else ""
         )
     hit = f"hit at {o.hit_time:.3f} s" if o.hit else "no hit"
-    return f"ball momentum {o.momentum:.4f} kg m/s, {hit}; {stand}"
+    return f"{recorded.score_label} {o.momentum:.4f} kg m/s, {hit}; {stand}"
 
 
 def plot_traces(recorded: RecordedEpisode, path: str | Path, title: str = "") -> tuple[Path, Path]:

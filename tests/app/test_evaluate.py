@@ -45,7 +45,7 @@ def test_hold_writes_summary_with_the_required_keys(tmp_path: Path, capsys: Any)
 
     s["config"]["task"]["kind"] = "bag"
     text = format_outcome(s)
-    assert "target momentum" in text and f"{s['momentum']:.4f}" in text and "paper" not in text
+    assert f"  bag swing momentum {s['momentum']:.4f} kg m/s\n" in text and "paper" not in text
 
 
 def test_snapshots_write_a_png_strip(tmp_path: Path) -> None:

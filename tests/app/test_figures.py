@@ -242,3 +242,17 @@ def test_a_figures_png_is_a_palette_image_close_to_its_full_colour_render(tmp_pa
     diff = np.abs(small - rgb)
     assert diff.mean() < 1.0 and np.percentile(diff, 99.9) < 40
     assert png.stat().st_size < len(full.getvalue())
+
+
+def test_comparison_figures_draw_the_papers_ratio_for_punch_runs_only(
+    tmp_path: Path, saved: list[Any]
+) -> None:
+    held = {"worlds": 50, "plays": 250, "standing": 200, "ratio_mean": 2.1}
+    row = {"learner": "cmaes", "seeds": [0], "ratio_mean": 2.48, "held_out": held}
+    compare.plot_tradeoff([row], tmp_path / "punch")  # a row of an older comparison: a punch
+    compare.plot_tradeoff([dict(row, task="bag")], tmp_path / "bag")
+    compare.plot_tradeoff([row, dict(row, task="bag")], tmp_path / "both")
+    punch, bag, both = (_texts(fig) for fig in saved)
+    assert "paper: 2.3x" in punch and "ball momentum / hold baseline [-]" in punch
+    assert "paper: 2.3x" not in bag and "bag swing momentum / hold baseline [-]" in bag
+    assert "paper: 2.3x" not in both and "score / hold baseline [-]" in both

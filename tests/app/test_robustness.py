@@ -65,6 +65,13 @@ def test_a_perturbation_changes_the_world_it_plays_in(run: Path) -> None:
     ]
     assert "world.ball_mass=0.12" in row["overrides"] and row["max_foot_tilt_deg_rule"] == 2.0
     assert row["momentum"] != pytest.approx(0.0)
+    # the factor scales the world played in: here the user's 0.2 kg ball
+    args = [str(run), "--perturbation", "ball1.2x", "--recovery", "0.5"]
+    assert main([*args, "--set", "world.ball_mass=0.2"]) == 0
+    text = (run / "robustness" / "ball1.2x_checkpoint.jsonl").read_text()
+    (heavy,) = [json.loads(x) for x in text.splitlines()]
+    assert heavy["overrides"][-2:] == ["world.ball_mass=0.2", "world.ball_mass=0.24"]
+    assert heavy["momentum"] != row["momentum"]
     assert set(PERTURBATIONS) == {
         "nominal", "stand2s", "friction0.7", "floor2e4", "kp250", "ball1.2x"
     }  # fmt: skip
@@ -76,6 +83,11 @@ def test_the_heavier_target_is_a_factor_on_the_runs_own_mass() -> None:
     bag = WorldConfig.from_dict({"ball_mass": 0.5, "ball_radius": 0.06})
     assert perturbation_overrides("ball1.2x", bag) == ["world.ball_mass=0.6"]
     assert perturbation_overrides("kp250", bag) == ["world.pd_kp=250.0"]
+    # the user's --set may change a fixed value; a factor scales the world as the user set it
+    user = ["world.pd_kp=280.0", "world.ball_mass=0.2"]
+    assert perturbation_overrides("kp250", bag, user) == ["world.pd_kp=250.0", *user]
+    heavier = WorldConfig.from_dict({"ball_mass": 0.2})
+    assert perturbation_overrides("ball1.2x", heavier, user)[-1] == "world.ball_mass=0.24"
 
 
 @pytest.mark.parametrize(

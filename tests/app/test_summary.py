@@ -93,7 +93,7 @@ def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
     # the run's figures draw the paper's momenta for the punch only
     drawn = []
 
-    def record(*args, paper=figures.PAPER_MOMENTA, score="ball momentum", **kwargs):
+    def record(*args, paper=figures.PAPER_MOMENTA, score=None, **kwargs):
         drawn.append((paper, score))
         return tmp_path / "x.png"
 
@@ -111,15 +111,18 @@ def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(
     assert drawn == [(figures.PAPER_MOMENTA, "ball momentum"), (None, "bag swing momentum")]
 
 
-def test_the_summary_carries_the_papers_numbers_for_the_punch_only() -> None:
-    from hoapcom.app.paper import PAPER, paper_numbers, task_kind
+def test_another_tasks_committed_summary_is_rebuilt_without_the_papers_numbers(
+    rebuilt: dict,
+) -> None:
+    from hoapcom.app.task_reference import task_kind
 
-    config = json.loads((RUN / "config.json").read_text())
-    assert task_kind(config) == "punch" and task_kind({}) == "punch"
-    assert (
-        paper_numbers("punch") == PAPER == json.loads((RUN / "summary.json").read_text())["paper"]
-    )
-    assert paper_numbers("bag") is None
     bag = REPO / "docs" / "results" / "bag"
-    assert task_kind(json.loads((bag / "config.json").read_text())) == "bag"
-    assert json.loads((bag / "summary.json").read_text())["paper"] is None
+    config = json.loads((bag / "config.json").read_text())
+    assert task_kind(config) == "bag" and task_kind({}) == "punch"
+    again = build_summary(bag, RunConfig.from_dict(config))
+    committed = json.loads((bag / "summary.json").read_text())
+    assert set(again) == set(committed)
+    for key, value in committed.items():
+        if key not in WALL_KEYS:
+            assert again[key] == value, key
+    assert again["paper"] is None and rebuilt["paper"]["ratio"] == 2.3
