@@ -147,8 +147,17 @@ def test_the_generated_reference_pages_are_current() -> None:
 
 
 def test_the_results_folder_stays_small() -> None:
-    size = sum(p.stat().st_size for p in RESULTS.rglob("*") if p.is_file())
-    assert size < 15e6, f"docs/results/ holds {size / 1e6:.1f} MB: commit only what the docs cite"
+    # a committed run is its summary, metrics, figures, final policies and robustness plays
+    # (1.7-3.1 MB); a run folder with its training checkpoints or videos is far larger
+    def size(folder: Path) -> int:
+        return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+    for run in sorted(p for p in RESULTS.iterdir() if p.is_dir()):
+        assert size(run) < 3.5e6, (
+            f"{run.name} holds {size(run) / 1e6:.1f} MB: commit what the docs cite"
+        )
+    total = size(RESULTS)
+    assert total < 20e6, f"docs/results/ holds {total / 1e6:.1f} MB: commit only what the docs cite"
 
 
 def test_the_site_builds_strictly(tmp_path: Path) -> None:
