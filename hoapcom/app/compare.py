@@ -32,7 +32,7 @@ from hoapcom.app.config import RunConfig
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
-from hoapcom.app.task_reference import ratio_axis
+from hoapcom.app.task_reference import draw_paper_ratio
 from hoapcom.errors import HoapcomError
 from hoapcom.learn.config import EPISODIC_KINDS
 from hoapcom.sim.uncertainty import objective_words
@@ -283,7 +283,7 @@ def plot_curves(
     """
     from hoapcom.app.plotting import pyplot
 
-    label, paper = ratio_axis(r.get("task", "punch") for r in rows)
+    kinds = [r.get("task", "punch") for r in rows]
 
     plt = pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), sharey=True)
@@ -326,8 +326,7 @@ def plot_curves(
             label="mean over seeds",
         )
         ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
-        if paper is not None:
-            ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
+        label = draw_paper_ratio(ax, kinds)
         title = _name(row, [_kind(r) for r in rows].count(_kind(row)) > 1)
         ax.set_title(f"{title}, {row['basis']} basis\n({what})", fontsize=9)
         ax.set_xlabel("training episodes per seed")
@@ -366,9 +365,7 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
         if h.get("ratio_mean") is not None:
             ax.plot([share, share], [ratio, h["ratio_mean"]], color=c, lw=1.0)
             ax.plot([share], [h["ratio_mean"]], "o", mfc="none", color=c, ms=7)
-    label, paper = ratio_axis(r.get("task", "punch") for r in rows)
-    if paper is not None:
-        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
+    label = draw_paper_ratio(ax, (r.get("task", "punch") for r in rows))
     worlds = points[0][3]["worlds"]
     ax.set_xlabel(f"plays standing on the {worlds} held-out worlds [%]")
     ax.set_ylabel(label)

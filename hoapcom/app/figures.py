@@ -77,10 +77,8 @@ def plot_learning_curve(
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     _, mom = seed_curves(rows, "momentum")
     w = plot_window(window, mom.shape[1] if mom.size else 0)
-    for ax, key, label in (
-        (axes[0], "momentum", f"{score} [kg m/s]"),
-        (axes[1], "return", "episode return [m]"),
-    ):
+    for ax, key, label in ((axes[0], "momentum", f"{score} [kg m/s]"),
+                           (axes[1], "return", "episode return [m]")):  # fmt: skip
         seeds, arr = seed_curves(rows, key)
         if not seeds or arr.shape[1] == 0:
             continue

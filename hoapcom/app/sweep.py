@@ -62,7 +62,7 @@ from hoapcom.app.run_folder import (
 )
 from hoapcom.app.sources import DEFAULT_PRESET, PRESETS, preset_config, read_config_file
 from hoapcom.app.summary import RATIO_MILESTONES
-from hoapcom.app.task_reference import ratio_axis
+from hoapcom.app.task_reference import draw_paper_ratio
 from hoapcom.app.train import run_training
 from hoapcom.learn import CheckpointError, DivergenceError, LearnError
 
@@ -426,9 +426,7 @@ def plot_sweep(sweep: Sweep, rows: list[dict[str, Any]], stem: Path) -> list[Pat
             label=label or None,
         )
     ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="hold baseline")
-    label, paper = ratio_axis(p.config.task.kind for p in sweep.points)
-    if paper is not None:
-        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
+    label = draw_paper_ratio(ax, (p.config.task.kind for p in sweep.points))
     if numeric and xs_all and min(xs_all) > 0 and max(xs_all) >= 4 * min(xs_all):
         ax.set_xscale("log")
     if not numeric:

@@ -13,7 +13,15 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-__all__ = ["PAPER", "PAPER_MOMENTA", "paper_numbers", "ratio_axis", "score_label", "task_kind"]
+__all__ = [
+    "PAPER",
+    "PAPER_MOMENTA",
+    "draw_paper_ratio",
+    "paper_numbers",
+    "ratio_axis",
+    "score_label",
+    "task_kind",
+]
 
 #: the paper's results: the hold baseline and the learned momentum [kg m/s], their ratio and
 #: the episodes it took
@@ -57,3 +65,12 @@ def ratio_axis(kinds: Iterable[str]) -> tuple[str, float | None]:
     score = score_label(next(iter(kinds))) if len(kinds) == 1 else "score"
     ratio = PAPER["ratio"] if kinds == {"punch"} else None
     return f"{score} / hold baseline [-]", ratio
+
+
+def draw_paper_ratio(ax: Any, kinds: Iterable[str]) -> str:
+    """Draw the paper's ratio on ``ax`` where every run is a punch (:func:`ratio_axis`); the
+    ratio axis' label."""
+    label, paper = ratio_axis(kinds)
+    if paper is not None:
+        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
+    return label
