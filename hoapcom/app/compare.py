@@ -32,7 +32,7 @@ from hoapcom.app.config import RunConfig
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
-from hoapcom.app.task_reference import draw_paper_ratio
+from hoapcom.app.task_reference import draw_paper_ratio, heel_rule_words
 from hoapcom.errors import HoapcomError
 from hoapcom.learn.config import EPISODIC_KINDS
 from hoapcom.sim.uncertainty import objective_words
@@ -203,8 +203,9 @@ def _hours(s: float | None) -> str:
 
 
 def _kind(row: dict[str, Any]) -> str:
-    """The learner, and its objective when that is not the nominal world alone."""
-    kind = str(row["learner"])
+    """The learner, its heel rule if not the judged one, and its objective when that is not
+    the nominal world alone."""
+    kind = str(row["learner"]) + heel_rule_words((row.get("rule") or {}).get("max_foot_tilt_deg"))
     if row.get("worlds"):
         kind += " " + objective_words(
             row["worlds"],
@@ -358,7 +359,7 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
     from hoapcom.app.plotting import pyplot
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(9.6, 4.4))  # the legend to the right
     for i, (label, share, ratio, h) in enumerate(points):
         c = f"C{i}"
         ax.plot([share], [ratio], "o", color=c, ms=7, label=label)
@@ -372,7 +373,7 @@ def plot_tradeoff(rows: list[dict[str, Any]], path_stem: Path) -> list[Path]:
     ax.set_title("filled: the nominal world; hollow: the mean over the held-out worlds", fontsize=9)
     ax.set_xlim(-3, 103)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside, not on, a point
     fig.tight_layout()
     written = list(save_figure(fig, path_stem))
     plt.close(fig)

@@ -58,6 +58,7 @@ from hoapcom.app.run_folder import (
     write_text_atomic,
 )
 from hoapcom.app.sources import add_config_arguments
+from hoapcom.app.task_reference import JUDGED_TILT_DEG
 from hoapcom.learn import CheckpointError
 from hoapcom.sim.config import WorldConfig
 from hoapcom.sim.uncertainty import TEST_SEED
@@ -98,7 +99,7 @@ def check_run(
     perturbations: list[str] | None = None,
     *,
     recovery: float = 1.0,
-    max_tilt: float = 2.0,
+    max_tilt: float = JUDGED_TILT_DEG,
     extra: list[str] | None = None,
     config_path: str | None = None,
     log: Any = None,
@@ -155,9 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--max-tilt",
         type=float,
-        default=2.0,
+        default=JUDGED_TILT_DEG,
         metavar="DEG",
-        help="a sole tilting more than this is a fall (default 2 deg)",
+        help=f"a sole tilting more than this is a fall (default {JUDGED_TILT_DEG:g} deg)",
     )
     ap.add_argument(
         "--test-worlds",

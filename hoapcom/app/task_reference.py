@@ -6,6 +6,8 @@
   (:func:`paper_numbers` is None for it).
 - :func:`score_label` is what a task's score is the momentum of (``Task.score_label``: the
   punch's "ball momentum", the bag's "bag swing momentum"), for axes and printouts.
+- :data:`JUDGED_TILT_DEG` is the heel rule every play of a robustness check is judged by; a
+  run that trained under another says so in its name (:func:`heel_rule_words`).
 """
 
 from __future__ import annotations
@@ -14,11 +16,12 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 __all__ = [
+    "JUDGED_TILT_DEG",
     "PAPER",
     "PAPER_MOMENTA",
     "draw_paper_ratio",
+    "heel_rule_words",
     "paper_numbers",
-    "ratio_axis",
     "score_label",
     "task_kind",
 ]
@@ -34,6 +37,9 @@ PAPER: Mapping[str, float] = {
 }
 #: the paper's (hold baseline, learned) ball momentum [kg m/s], as the figures draw them
 PAPER_MOMENTA = (PAPER["baseline_momentum"], PAPER["learned_momentum"])
+#: the heel rule of ``python -m hoapcom.robustness`` (its ``--max-tilt``) [deg]: a sole tilting
+#: more than this is a fall, whatever rule the run trained under
+JUDGED_TILT_DEG = 2.0
 
 
 def task_kind(config: Mapping[str, Any] | None) -> str:
@@ -58,19 +64,19 @@ def score_label(kind: str) -> str:
         return "target momentum"
 
 
-def ratio_axis(kinds: Iterable[str]) -> tuple[str, float | None]:
-    """For a figure of ratios over the hold baseline of runs of these tasks: the axis label and
-    the paper's ratio to draw (None unless every run is a punch)."""
+def draw_paper_ratio(ax: Any, kinds: Iterable[str]) -> str:
+    """For a figure of ratios over the hold baseline of runs of these tasks: draw the paper's
+    ratio on ``ax`` where every run is a punch, and return the ratio axis' label."""
     kinds = set(kinds)
     score = score_label(next(iter(kinds))) if len(kinds) == 1 else "score"
-    ratio = PAPER["ratio"] if kinds == {"punch"} else None
-    return f"{score} / hold baseline [-]", ratio
+    if kinds == {"punch"}:
+        ax.axhline(PAPER["ratio"], color="0.3", ls=":", lw=1.0, label=f"paper: {PAPER['ratio']:g}x")
+    return f"{score} / hold baseline [-]"
 
 
-def draw_paper_ratio(ax: Any, kinds: Iterable[str]) -> str:
-    """Draw the paper's ratio on ``ax`` where every run is a punch (:func:`ratio_axis`); the
-    ratio axis' label."""
-    label, paper = ratio_axis(kinds)
-    if paper is not None:
-        ax.axhline(paper, color="0.3", ls=":", lw=1.0, label=f"paper: {paper:g}x")
-    return label
+def heel_rule_words(max_foot_tilt_deg: float | None) -> str:
+    """A run's training heel rule, for its name where it is not the judged one
+    (:data:`JUDGED_TILT_DEG`): ", heel rule 1 deg"; "" for the judged rule or none (0)."""
+    if not max_foot_tilt_deg or max_foot_tilt_deg == JUDGED_TILT_DEG:
+        return ""
+    return f", heel rule {max_foot_tilt_deg:g} deg"

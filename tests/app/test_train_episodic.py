@@ -535,3 +535,7 @@ def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
         "training_draw": "corners",
     }
     assert _name(one, shared=False) == "cmaes on 1 drawn corner world"
+    # a training heel rule other than the judged 2 deg is named; the judged one and none are not
+    for tilt, words in ((1.0, "cmaes, heel rule 1 deg"), (2.0, "cmaes"), (0.0, "cmaes")):
+        row = {"learner": "cmaes", "seeds": [0], "rule": {"max_foot_tilt_deg": tilt}}
+        assert _name(row, shared=False) == words
