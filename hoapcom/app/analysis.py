@@ -22,7 +22,7 @@ __all__ = [
 
 CONVERGENCE_DEFINITION = (
     "first episode (1-based count) at which the trailing {window}-episode moving average of the "
-    "ball momentum, averaged over seeds, has covered {fraction:.0%} of its rise from the first "
+    "{score}, averaged over seeds, has covered {fraction:.0%} of its rise from the first "
     "full window to the last: MA(e) >= MA_first + {fraction} (MA_last - MA_first); null if "
     "MA_last <= MA_first (no rise)"
 )

@@ -24,7 +24,7 @@ from hoapcom.app.run_folder import (
     table_rows,
 )
 from hoapcom.app.selections import selection_summaries
-from hoapcom.app.task_reference import paper_numbers
+from hoapcom.app.task_reference import paper_numbers, score_label
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,9 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
         "ratio": mean / b if b else None,
         "episodes_to_converge": conv.episodes,
         "episodes_to_converge_per_seed": conv.per_seed,
-        "episodes_to_converge_definition": CONVERGENCE_DEFINITION.format(window=w, fraction=frac),
+        "episodes_to_converge_definition": CONVERGENCE_DEFINITION.format(
+            window=w, fraction=frac, score=score_label(config.task.kind)
+        ),
         "training_momentum_last_window_mean": conv.last_window_mean,
         "fall_share": falls / n_ep if n_ep else None,
         "jump_share": jumps / n_ep if n_ep else None,
