@@ -105,17 +105,24 @@ def check_run(
     log: Any = None,
 ) -> dict[str, list[dict[str, Any]]]:
     """Play every seed of a run on each perturbation; writes RUN/robustness/*.jsonl. A factor
-    (``ball1.2x``) scales the world of the run's first seed with ``extra`` on it: the seeds of
-    a run share their world."""
+    (``ball1.2x``) scales each seed's own world, with ``extra`` on it."""
     paths = seed_files(run, checkpoint)
     rule = stand_rule(recovery, max_tilt)
-    world = checkpoint_run_config(
-        read_seed_checkpoint(paths[0]), config_path, [*rule, *(extra or [])]
-    ).world
+    worlds = [
+        checkpoint_run_config(read_seed_checkpoint(p), config_path, [*rule, *(extra or [])]).world
+        for p in paths
+    ]
     results = {}
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
-        overrides = [*rule, *perturbation_overrides(name, world, extra or [])]
-        rows = play_rows(paths, overrides, config_path)
+        # the seeds of a run share their world: one group, one env for them all (play_rows)
+        groups: dict[tuple[str, ...], list[Path]] = {}
+        for path, world in zip(paths, worlds, strict=True):
+            key = (*rule, *perturbation_overrides(name, world, extra or []))
+            groups.setdefault(key, []).append(path)
+        by_path: dict[Path, dict[str, Any]] = {}
+        for key, group in groups.items():
+            by_path.update(zip(group, play_rows(group, list(key), config_path), strict=True))
+        rows = [by_path[p] for p in paths]
         out = RunFolder(run).robustness_jsonl(name, Path(checkpoint).stem)
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))
         results[name] = rows

@@ -90,6 +90,29 @@ def test_the_heavier_target_is_a_factor_on_the_runs_own_mass() -> None:
     assert perturbation_overrides("ball1.2x", heavier, user)[-1] == "world.ball_mass=0.24"
 
 
+def test_a_factor_scales_each_seeds_own_world(tmp_path: Path, monkeypatch) -> None:
+    """Seeds of one folder with other worlds (a punch's seed and a bag's): each plays its own
+    ball 1.2x heavier, in the seeds' order."""
+    from hoapcom.app import robustness
+
+    run = tmp_path / "run"
+    for seed, source in ((0, CHECKPOINT), (1, REPO / "docs/results/bag/seed_0/checkpoint.npz")):
+        (run / f"seed_{seed}").mkdir(parents=True)
+        shutil.copy(source, run / f"seed_{seed}" / "checkpoint.npz")
+    calls = []
+
+    def fake(paths, overrides, config_path=None):
+        calls.append(([p.parent.name for p in paths], overrides[-1]))
+        return [{"seed": p.parent.name, "overrides": overrides, "momentum": 0.0, "stands": True}
+                for p in paths]  # fmt: skip
+
+    monkeypatch.setattr(robustness, "play_rows", fake)
+    rows = robustness.check_run(run, perturbations=["ball1.2x", "kp250"])
+    assert calls[:2] == [(["seed_0"], "world.ball_mass=0.12"), (["seed_1"], "world.ball_mass=0.6")]
+    assert [r["seed"] for r in rows["ball1.2x"]] == ["seed_0", "seed_1"]
+    assert calls[2:] == [(["seed_0", "seed_1"], "world.pd_kp=250.0")]  # one world, one group
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
