@@ -160,6 +160,14 @@ class TaskConfig(Config):
         unit="deg",
         doc="not in the paper (0 = off): a sole tilting more than this is a fall",
     )
+    min_zmp_margin: float = setting(
+        0.0,
+        ge=0.0,
+        le=0.03,
+        unit="m",
+        doc="not in the paper (0 = off): the measured ZMP nearer than this to the support "
+        "polygon's edge, at any tick, is a fall (the heel stays loaded)",
+    )
     recovery_time: float = setting(
         0.0,
         ge=0.0,

@@ -291,7 +291,11 @@ class PunchEnv:
             zmp = measured_zmp(pts, fz, min_force=1e-3)
             self._zmp_last = zmp
             if zmp is not None:
-                out.zmp_margin_min = min(out.zmp_margin_min, self._margin(zmp))
+                zmp_margin = self._margin(zmp)
+                out.zmp_margin_min = min(out.zmp_margin_min, zmp_margin)
+                if 0.0 < task.config.min_zmp_margin > zmp_margin:  # opt-in: heel unloading
+                    out.fell = True
+                    self.done_reason = "fell"
         if self.recorders:
             self._record_tick(v_ref_x, step)
         task.after_tick(self.t, w, out)

@@ -316,6 +316,8 @@ class RunConfig(Config):
                 rule.append(f"{self.task.recovery_time:g} s stand counted")
             if self.task.max_foot_tilt_deg:
                 rule.append(f"heel lift > {self.task.max_foot_tilt_deg:g} deg a fall")
+            if self.task.min_zmp_margin:
+                rule.append(f"ZMP within {self.task.min_zmp_margin * 1e3:g} mm of the edge a fall")
             if c.restart_episodes:
                 rule.append(
                     f"restart around the best standing play after {c.restart_episodes} episodes "

@@ -106,5 +106,10 @@ def seed_files(run: Path, checkpoint: str) -> list[Path]:
 
 
 def stand_rule(recovery: float, max_tilt: float) -> list[str]:
-    """The from-zero target's rule as overrides: the stand after the episode, the heel rule."""
-    return [f"task.recovery_time={recovery}", f"task.max_foot_tilt_deg={max_tilt}"]
+    """The from-zero target's rule as overrides: the stand after the episode, the heel rule.
+    A training-only ZMP rule (``task.min_zmp_margin``) is not part of it: it is switched off."""
+    return [
+        f"task.recovery_time={recovery}",
+        f"task.max_foot_tilt_deg={max_tilt}",
+        "task.min_zmp_margin=0.0",
+    ]

@@ -136,6 +136,36 @@ def test_opt_in_foot_tilt_limit_turns_a_heel_lift_into_a_fall(env: PunchEnv) -> 
     assert not hold.fell and hold.foot_tilt_max_deg < 1.0
 
 
+def test_opt_in_zmp_margin_rule_turns_an_unloaded_heel_into_a_fall(env: PunchEnv) -> None:
+    """task.min_zmp_margin (off by default): the measured ZMP nearer than it to the support
+    polygon's edge, at any tick, ends the episode as a fall.
+
+    The held punch keeps the measured ZMP 27 mm inside (measured); a rule below the free run's
+    own minimum leaves the episode as it was, one above it makes a fall, at the first tick the
+    ZMP crosses it.
+    """
+    _, free = run_episode(env, HoldPolicy())
+    assert not free.fell and 0.02 < free.zmp_margin_min < 0.035
+    below = PunchEnv(TaskConfig(min_zmp_margin=free.zmp_margin_min - 1e-4))
+    above = PunchEnv(TaskConfig(min_zmp_margin=free.zmp_margin_min + 1e-3))
+    try:
+        tr_b, out_b = run_episode(below, HoldPolicy())
+        tr_a, out_a = run_episode(above, HoldPolicy())
+    finally:
+        below.close()
+        above.close()
+    assert not out_b.fell and out_b.zmp_margin_min == free.zmp_margin_min
+    assert out_b.momentum == free.momentum
+    assert out_a.fell and tr_a[-1].done and tr_a[-1].reward == -5.0
+    # it ended at the crossing: the ZMP passed the rule, and the two runs were one until then
+    assert free.zmp_margin_min <= out_a.zmp_margin_min < free.zmp_margin_min + 1e-3
+    n = len(tr_a) - 1
+    assert [x.reward for x in tr_a[:n]] == [x.reward for x in tr_b[:n]]
+    assert out_a.sim_seconds < free.sim_seconds
+    with pytest.raises(SimConfigError, match="min_zmp_margin"):
+        TaskConfig(min_zmp_margin=-0.001)
+
+
 def test_non_finite_action_is_rejected(env: PunchEnv) -> None:
     env.reset()
     with pytest.raises(PolicyError, match="non-finite"):
