@@ -32,7 +32,7 @@ from hoapcom.app.config import RunConfig
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
-from hoapcom.app.task_reference import draw_paper_ratio, heel_rule_words
+from hoapcom.app.task_reference import draw_paper_ratio, rule_words
 from hoapcom.errors import HoapcomError
 from hoapcom.learn.config import EPISODIC_KINDS
 from hoapcom.sim.uncertainty import objective_words
@@ -97,6 +97,7 @@ def run_row(run: Path) -> dict[str, Any]:
         "rule": {
             "recovery_time": cfg.task.recovery_time,
             "max_foot_tilt_deg": cfg.task.max_foot_tilt_deg,
+            "min_zmp_margin": cfg.task.min_zmp_margin,
         },
         "seeds": seeds,
         "task": cfg.task.kind,
@@ -203,16 +204,12 @@ def _hours(s: float | None) -> str:
 
 
 def _kind(row: dict[str, Any]) -> str:
-    """The learner, its heel rule if not the judged one, and its objective when that is not
-    the nominal world alone."""
-    kind = str(row["learner"]) + heel_rule_words((row.get("rule") or {}).get("max_foot_tilt_deg"))
+    """The learner, its training rules that are not the judged ones, and its objective when
+    that is not the nominal world alone."""
+    kind = str(row["learner"]) + rule_words(row.get("rule") or {})
     if row.get("worlds"):
-        kind += " " + objective_words(
-            row["worlds"],
-            str(row.get("training_draw")),
-            str(row["aggregate"]),
-            row.get("cvar_fraction"),
-        )
+        draw, how = str(row.get("training_draw")), str(row["aggregate"])
+        kind += " " + objective_words(row["worlds"], draw, how, row.get("cvar_fraction"))
         if row.get("worlds_from_episode"):
             kind += f" from episode {row['worlds_from_episode']}"
     return kind

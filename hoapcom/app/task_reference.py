@@ -7,7 +7,7 @@
 - :func:`score_label` is what a task's score is the momentum of (``Task.score_label``: the
   punch's "ball momentum", the bag's "bag swing momentum"), for axes and printouts.
 - :data:`JUDGED_TILT_DEG` is the heel rule every play of a robustness check is judged by; a
-  run that trained under another says so in its name (:func:`heel_rule_words`).
+  run that trained under another, or under a ZMP rule, says so in its name (:func:`rule_words`).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ __all__ = [
     "PAPER",
     "PAPER_MOMENTA",
     "draw_paper_ratio",
-    "heel_rule_words",
     "paper_numbers",
+    "rule_words",
     "score_label",
     "task_kind",
 ]
@@ -74,9 +74,15 @@ def draw_paper_ratio(ax: Any, kinds: Iterable[str]) -> str:
     return f"{score} / hold baseline [-]"
 
 
-def heel_rule_words(max_foot_tilt_deg: float | None) -> str:
-    """A run's training heel rule, for its name where it is not the judged one
-    (:data:`JUDGED_TILT_DEG`): ", heel rule 1 deg"; "" for the judged rule or none (0)."""
-    if not max_foot_tilt_deg or max_foot_tilt_deg == JUDGED_TILT_DEG:
-        return ""
-    return f", heel rule {max_foot_tilt_deg:g} deg"
+def rule_words(rule: Mapping[str, Any]) -> str:
+    """A run's training rules where they are not the judged ones, for its name: a heel rule
+    other than :data:`JUDGED_TILT_DEG` (", heel rule 1 deg") and a ZMP rule
+    (", ZMP rule 5 mm"); "" for the judged heel rule or none (0) and no ZMP rule."""
+    words = ""
+    tilt = rule.get("max_foot_tilt_deg")
+    if tilt and tilt != JUDGED_TILT_DEG:
+        words += f", heel rule {tilt:g} deg"
+    zmp = rule.get("min_zmp_margin")
+    if zmp:
+        words += f", ZMP rule {zmp * 1e3:g} mm"
+    return words

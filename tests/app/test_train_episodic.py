@@ -539,3 +539,11 @@ def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
     for tilt, words in ((1.0, "cmaes, heel rule 1 deg"), (2.0, "cmaes"), (0.0, "cmaes")):
         row = {"learner": "cmaes", "seeds": [0], "rule": {"max_foot_tilt_deg": tilt}}
         assert _name(row, shared=False) == words
+    # a training ZMP rule is named in millimetres; none (0, or a row written before it) is not
+    for zmp, words in ((0.005, "cmaes, ZMP rule 5 mm"), (0.0, "cmaes")):
+        row = {"learner": "cmaes", "seeds": [0], "rule": {"min_zmp_margin": zmp}}
+        assert _name(row, shared=False) == words
+    both = {"max_foot_tilt_deg": 1.0, "min_zmp_margin": 0.0125}
+    assert _name({"learner": "cmaes", "seeds": [0], "rule": both}, shared=False) == (
+        "cmaes, heel rule 1 deg, ZMP rule 12.5 mm"
+    )
