@@ -1,13 +1,13 @@
 """Seed policies played under ``--set`` overrides: one JSON line per play.
 
-:func:`play_rows` plays the policy files of several seeds (``RUN/seed_N/checkpoint.npz``,
-``best.npz``, ``averaged.npz``) deterministically, each in its run's configuration with the
-overrides on top, and describes each play as one JSON-ready dict: the momentum, whether the
-robot stands, where it fell, the largest sole tilt and the linear-inverted-pendulum capture
-point ``x + v / omega`` of the CoM at the end of the episode. ``python -m hoapcom.robustness``
-(:mod:`hoapcom.app.robustness`) plays its perturbations with it, and the held-out worlds and
-sweeps (:mod:`hoapcom.app.held_out`) their drawn worlds.
-"""
+:func:`play_seed_rows` plays the policy files of several seeds (``RUN/seed_N/checkpoint.npz``,
+``best.npz``, ``averaged.npz``) deterministically, each in its run's configuration with its
+own overrides on top (:func:`play_rows`: the same overrides for all), and describes each play
+as one JSON-ready dict: the momentum, whether the robot stands, where it fell, the largest sole
+tilt and the linear-inverted-pendulum capture point ``x + v / omega`` of the CoM at the end of
+the episode. ``python -m hoapcom.robustness`` (:mod:`hoapcom.app.robustness`) plays its
+perturbations with it, and the held-out worlds and sweeps (:mod:`hoapcom.app.held_out`) their
+drawn worlds."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from hoapcom.app.run_folder import finite_json
 from hoapcom.control.pendulum import capture_point
 from hoapcom.learn import CheckpointError
 
-__all__ = ["play_row", "play_rows", "seed_files", "stand_rule"]
+__all__ = ["play_row", "play_rows", "play_seed_rows", "seed_files", "stand_rule"]
 
 
 def play_row(path: Path, overrides: list[str], config_path: str | None = None) -> dict[str, Any]:
@@ -34,18 +34,25 @@ def play_row(path: Path, overrides: list[str], config_path: str | None = None) -
 def play_rows(
     paths: list[Path], overrides: list[str], config_path: str | None = None
 ) -> list[dict[str, Any]]:
-    """Play the policies of several seed files under the same overrides; their JSON lines.
+    """Play the policies of several seed files under the same overrides; their JSON lines."""
+    return play_seed_rows([(path, overrides) for path in paths], config_path)
 
-    Seeds of one run share their world, so one PunchEnv (and its shared start) serves all of
-    them; a seed with another configuration gets its own. Each play is the one a fresh
-    PunchEnv gives (the shared start is restored bit for bit).
+
+def play_seed_rows(
+    plays: list[tuple[Path, list[str]]], config_path: str | None = None
+) -> list[dict[str, Any]]:
+    """Play each seed file under its own overrides; their JSON lines, in the order given.
+
+    Plays whose configurations come out the same (the seeds of one run, under the same
+    overrides) share one PunchEnv (and its shared start); another configuration gets its own.
+    Each play is the one a fresh PunchEnv gives (the shared start is restored bit for bit).
     """
     from hoapcom.sim.episode import run_episode
 
     envs: dict[str, Any] = {}
     rows = []
     try:
-        for path in paths:
+        for path, overrides in plays:
             t0 = time.perf_counter()
             ckpt = read_seed_checkpoint(path)
             config = checkpoint_run_config(ckpt, config_path, overrides)

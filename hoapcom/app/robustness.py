@@ -50,7 +50,7 @@ from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import USER_ERRORS
 from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.held_out import play_sweep, play_test_worlds
-from hoapcom.app.policy_plays import play_rows, seed_files, stand_rule
+from hoapcom.app.policy_plays import play_seed_rows, seed_files, stand_rule
 from hoapcom.app.run_folder import (
     EXIT_OK,
     EXIT_USAGE,
@@ -114,15 +114,11 @@ def check_run(
     ]
     results = {}
     for name in list(PERTURBATIONS) if perturbations is None else perturbations:
-        # the seeds of a run share their world: one group, one env for them all (play_rows)
-        groups: dict[tuple[str, ...], list[Path]] = {}
-        for path, world in zip(paths, worlds, strict=True):
-            key = (*rule, *perturbation_overrides(name, world, extra or []))
-            groups.setdefault(key, []).append(path)
-        by_path: dict[Path, dict[str, Any]] = {}
-        for key, group in groups.items():
-            by_path.update(zip(group, play_rows(group, list(key), config_path), strict=True))
-        rows = [by_path[p] for p in paths]
+        plays = [
+            (p, [*rule, *perturbation_overrides(name, world, extra or [])])
+            for p, world in zip(paths, worlds, strict=True)
+        ]
+        rows = play_seed_rows(plays, config_path)  # a run's seeds share their world: one env
         out = RunFolder(run).robustness_jsonl(name, Path(checkpoint).stem)
         write_text_atomic(out, "".join(json.dumps(r) + "\n" for r in rows))
         results[name] = rows

@@ -101,16 +101,31 @@ def test_a_factor_scales_each_seeds_own_world(tmp_path: Path, monkeypatch) -> No
         shutil.copy(source, run / f"seed_{seed}" / "checkpoint.npz")
     calls = []
 
-    def fake(paths, overrides, config_path=None):
-        calls.append(([p.parent.name for p in paths], overrides[-1]))
-        return [{"seed": p.parent.name, "overrides": overrides, "momentum": 0.0, "stands": True}
-                for p in paths]  # fmt: skip
+    def fake(plays, config_path=None):
+        calls.append([(p.parent.name, overrides[-1]) for p, overrides in plays])
+        return [{"seed": p.parent.name, "overrides": o, "momentum": 0.0, "stands": True}
+                for p, o in plays]  # fmt: skip
 
-    monkeypatch.setattr(robustness, "play_rows", fake)
+    monkeypatch.setattr(robustness, "play_seed_rows", fake)
     rows = robustness.check_run(run, perturbations=["ball1.2x", "kp250"])
-    assert calls[:2] == [(["seed_0"], "world.ball_mass=0.12"), (["seed_1"], "world.ball_mass=0.6")]
+    assert calls[0] == [("seed_0", "world.ball_mass=0.12"), ("seed_1", "world.ball_mass=0.6")]
     assert [r["seed"] for r in rows["ball1.2x"]] == ["seed_0", "seed_1"]
-    assert calls[2:] == [(["seed_0", "seed_1"], "world.pd_kp=250.0")]  # one world, one group
+    assert calls[1] == [("seed_0", "world.pd_kp=250.0"), ("seed_1", "world.pd_kp=250.0")]
+
+
+def test_plays_under_their_own_overrides_are_each_the_play_alone() -> None:
+    """One call with a seed file twice, under two worlds: each row is the row of that play
+    alone (an env of its own per configuration, no state carried from one to the other)."""
+    from hoapcom.app.policy_plays import play_row, play_seed_rows
+
+    soft = ["task.recovery_time=1.0", "world.pd_kp=250.0"]
+    nominal = ["task.recovery_time=1.0"]
+    both = play_seed_rows([(CHECKPOINT, soft), (CHECKPOINT, nominal), (CHECKPOINT, soft)])
+    alone = [play_row(CHECKPOINT, soft), play_row(CHECKPOINT, nominal)]
+    for row in (*both, *alone):
+        row.pop("wall_seconds")
+    assert both == [alone[0], alone[1], alone[0]]
+    assert both[0]["momentum"] != both[1]["momentum"]  # the two worlds are two plays
 
 
 @pytest.mark.parametrize(
