@@ -293,7 +293,8 @@ class PunchEnv:
             if zmp is not None:
                 zmp_margin = self._margin(zmp)
                 out.zmp_margin_min = min(out.zmp_margin_min, zmp_margin)
-                if 0.0 < task.config.min_zmp_margin > zmp_margin:  # opt-in: heel unloading
+                rule = task.config.min_zmp_margin  # opt-in (0 = off): the heel unloading
+                if rule > 0.0 and zmp_margin < rule:
                     out.fell = True
                     self.done_reason = "fell"
         if self.recorders:
