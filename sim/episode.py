@@ -276,6 +276,7 @@ class PunchEnv:
         w.step()
         self.t = t + self.control_dt
         self.done_reason = None
+        zmp_margin = math.nan  # m, the measured ZMP's margin this tick (none: no contact force)
         # contacts every tick: jump detection and the ZMP margin
         cps = pb.getContactPoints(w.body, w.floor, physicsClientId=w.client)
         links = {cp[3] for cp in cps}
@@ -298,7 +299,7 @@ class PunchEnv:
                     out.fell = True
                     self.done_reason = "fell"
         if self.recorders:
-            self._record_tick(v_ref_x, step)
+            self._record_tick(v_ref_x, step, zmp_margin)
         task.after_tick(self.t, w, out)
         ticks = ctl.ticks
         if ticks % self.monitor_every == 0:
@@ -352,8 +353,9 @@ class PunchEnv:
             for r in self.recorders:
                 r.on_monitor(self, rec)
 
-    def _record_tick(self, v_ref_x: float | None, step: TickOutput) -> None:
-        """Hand the tick's own numbers to the recorders (they only read them)."""
+    def _record_tick(self, v_ref_x: float | None, step: TickOutput, zmp_margin: float) -> None:
+        """Hand the tick's own numbers, its ZMP margin as the tick computed it, to the
+        recorders (they only read them)."""
         zmp = self._zmp_last
         rec = TickRecord(
             t=self.t,
@@ -361,7 +363,7 @@ class PunchEnv:
             com_vel_cmd=np.array(step.com_vel_cmd, dtype=float),
             p_obj=np.array(step.p_obj, dtype=float),
             zmp=np.full(2, math.nan) if zmp is None else np.array(zmp[:2], dtype=float),
-            zmp_margin=math.nan if zmp is None else float(self._margin(zmp)),
+            zmp_margin=float(zmp_margin),
         )
         for r in self.recorders:
             r.on_tick(self, rec)
