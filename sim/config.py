@@ -115,6 +115,9 @@ class TaskConfig(Config):
     stand after it."""
 
     _error: ClassVar[type[Exception]] = SimConfigError
+    #: the settings that shape training only, with the value that switches each off: a play
+    #: that is judged (the paper's rule, the from-zero target's rule) plays without them
+    TRAINING_ONLY: ClassVar[dict[str, float]] = {"min_zmp_margin": 0.0}
 
     kind: str = setting(
         "punch",

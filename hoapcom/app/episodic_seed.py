@@ -55,9 +55,11 @@ from hoapcom.app.seed_loop import (
 )
 from hoapcom.app.seed_loop import seed_done as loop_seed_done
 from hoapcom.learn import CheckpointError, EpisodicLearner, make_episodic_learner
+from hoapcom.sim.config import TaskConfig
 
-#: the paper's own rule for an episode: no stand after it, no heel-lift fall
-PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
+#: the paper's own rule for an episode: no stand after it, no heel-lift fall, none of the
+#: training-only rules (the ZMP rule)
+PAPER_RULE = {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0, **TaskConfig.TRAINING_ONLY}
 
 
 def paper_rule_config(config: RunConfig) -> RunConfig | None:

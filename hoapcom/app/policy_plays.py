@@ -22,6 +22,7 @@ from hoapcom.app.evaluate import checkpoint_run_config
 from hoapcom.app.run_folder import finite_json
 from hoapcom.control.pendulum import capture_point
 from hoapcom.learn import CheckpointError
+from hoapcom.sim.config import TaskConfig
 
 __all__ = ["play_row", "play_rows", "play_seed_rows", "seed_files", "stand_rule"]
 
@@ -114,9 +115,10 @@ def seed_files(run: Path, checkpoint: str) -> list[Path]:
 
 def stand_rule(recovery: float, max_tilt: float) -> list[str]:
     """The from-zero target's rule as overrides: the stand after the episode, the heel rule.
-    A training-only ZMP rule (``task.min_zmp_margin``) is not part of it: it is switched off."""
+    A training-only rule (``TaskConfig.TRAINING_ONLY``: the ZMP rule) is not part of it: it is
+    switched off."""
     return [
         f"task.recovery_time={recovery}",
         f"task.max_foot_tilt_deg={max_tilt}",
-        "task.min_zmp_margin=0.0",
+        *(f"task.{k}={v}" for k, v in TaskConfig.TRAINING_ONLY.items()),
     ]

@@ -25,6 +25,7 @@ from hoapcom.app.run_folder import (
 )
 from hoapcom.app.selections import selection_summaries
 from hoapcom.app.task_reference import paper_numbers, score_label
+from hoapcom.sim.config import TaskConfig
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,7 @@ def build_summary(out: Path, config: RunConfig) -> dict[str, Any]:
         "final_policy_rule": {
             "recovery_time": config.task.recovery_time,
             "max_foot_tilt_deg": config.task.max_foot_tilt_deg,
+            **{k: getattr(config.task, k) for k in TaskConfig.TRAINING_ONLY},
         },
         "final_policy_paper_rule": paper,
         "episodes_to_ratio": to_ratio,
@@ -232,12 +234,14 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     )
     print(f"  ratio                    {f(s.get('ratio'), '.2f')}{ref('ratio')}")
     rule = s.get("final_policy_rule") or {}
-    if rule.get("recovery_time") or rule.get("max_foot_tilt_deg"):
+    if rule.get("recovery_time") or rule.get("max_foot_tilt_deg") or rule.get("min_zmp_margin"):
         paper_rule = s.get("final_policy_paper_rule") or {}
+        zmp = rule.get("min_zmp_margin")
         print(
             f"  rule                     a fall in the {rule.get('recovery_time'):g} s stand after "
-            f"the episode counts, heel lift > {rule.get('max_foot_tilt_deg'):g} deg is a fall; "
-            f"under the paper's rule: ratio {f(paper_rule.get('ratio'), '.2f')}, "
+            f"the episode counts, heel lift > {rule.get('max_foot_tilt_deg'):g} deg is a fall"
+            + (f", ZMP within {zmp * 1e3:g} mm of the edge is a fall" if zmp else "")
+            + f"; under the paper's rule: ratio {f(paper_rule.get('ratio'), '.2f')}, "
             f"{paper_rule.get('falls')} falls"
         )
     to = s.get("episodes_to_ratio") or {}

@@ -71,6 +71,13 @@ def test_the_printed_summary_fills_every_number(rebuilt: dict, capsys) -> None:
         f"{rebuilt['learned_momentum_mean']:.4f} +- {rebuilt['learned_momentum_std']:.4f}" in text
     )
     assert f"ratio {rebuilt['best_evaluated_policy']['ratio']:.2f}" in text
+    # a run trained under the ZMP rule says so in its rule line; one without it does not
+    assert "ZMP within" not in text
+    rule = dict(rebuilt["final_policy_rule"], min_zmp_margin=0.005)
+    print_summary(dict(rebuilt, final_policy_rule=rule), RUN)
+    assert "heel lift > 2 deg is a fall, ZMP within 5 mm of the edge is a fall;" in (
+        capsys.readouterr().out
+    )
 
 
 def test_another_tasks_summary_and_figures_go_without_the_papers_numbers(

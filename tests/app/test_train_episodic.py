@@ -19,11 +19,12 @@ import pytest
 from hoapcom.learn import CheckpointError, load_checkpoint
 from hoapcom.sim.episode import PunchEnv
 
-from hoapcom.app import train, train_cli
+from hoapcom.app import episodic_seed, train, train_cli
 from hoapcom.app.checkpoints import read_seed_checkpoint
 from hoapcom.app.config import RunConfig, RunConfigError
 from hoapcom.app.evaluate_cli import main as evaluate_main
 from hoapcom.app.events import BaselinePlayed, GenerationDone
+from hoapcom.app.policy_plays import stand_rule
 from hoapcom.app.progress import Progress
 from hoapcom.app.sources import DEFAULT_PRESET, load_run_config, preset_config
 
@@ -141,7 +142,11 @@ def test_run_folder_of_an_episodic_learner(run_1w: Path) -> None:
     # the paper's rule: no stand, no heel rule; the momentum is the episode's either way
     assert "paper_rule" in final
     paper = final["paper_rule"]
-    assert paper["task_changes"] == {"recovery_time": 0.0, "max_foot_tilt_deg": 0.0}
+    assert paper["task_changes"] == {
+        "recovery_time": 0.0,
+        "max_foot_tilt_deg": 0.0,
+        "min_zmp_margin": 0.0,
+    }
     if not final["outcome"]["fell"]:
         assert paper["outcome"]["momentum"] == final["outcome"]["momentum"]
     s = json.loads((run_1w / "summary.json").read_text())
@@ -150,7 +155,22 @@ def test_run_folder_of_an_episodic_learner(run_1w: Path) -> None:
     assert s["training_episodes_total"] == POP * GENS and s["evaluation_episodes"] == GENS + 1
     assert s["final_policy_paper_rule"]["momentum_mean"] == paper["outcome"]["momentum"]
     assert set(s["episodes_to_ratio"]) == {"2.0", "2.3"}
-    assert s["final_policy_rule"] == {"recovery_time": 0.5, "max_foot_tilt_deg": 2.0}
+    assert s["final_policy_rule"] == {
+        "recovery_time": 0.5,
+        "max_foot_tilt_deg": 2.0,
+        "min_zmp_margin": 0.0,
+    }
+
+
+def test_the_paper_rule_and_the_judged_rule_switch_the_zmp_rule_off() -> None:
+    # a run trained under the ZMP rule alone still has a paper-rule play, without it
+    cfg = _config("cmaes", "task.recovery_time=0", "task.max_foot_tilt_deg=0")
+    assert episodic_seed.paper_rule_config(cfg) is None
+    zmp = cfg.replace(task=cfg.task.replace(min_zmp_margin=0.005))
+    paper = episodic_seed.paper_rule_config(zmp)
+    assert paper is not None and paper.task.min_zmp_margin == 0.0
+    judged = load_run_config(None, stand_rule(0.5, 2.0), base=zmp)
+    assert judged.task.min_zmp_margin == 0.0 and judged.task.max_foot_tilt_deg == 2.0
 
 
 def test_two_workers_give_the_same_bits(run_1w: Path, tmp_path: Path) -> None:
