@@ -50,7 +50,16 @@ class SolverError(HoapcomError, RuntimeError):
 
 
 class NoSolutionFound(SolverError):
-    """The QP solver failed or declared the problem infeasible."""
+    """The QP solver failed or declared the problem infeasible.
+
+    ``backend`` names the solver that failed ("pre-check" for bounds refused before any
+    solver ran) and ``reason`` says why, both "" when not known.
+    """
+
+    def __init__(self, message: str, *, backend: str = "", reason: str = "") -> None:
+        super().__init__(message)
+        self.backend = backend
+        self.reason = reason
 
 
 class SingularTaskError(SolverError):

@@ -11,6 +11,7 @@ soles in contact) into such a polygon.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from hoapcom.errors import ConfigError
 
@@ -74,7 +75,7 @@ def measured_zmp(
     return res
 
 
-def box_polygon(lo_xy: np.ndarray, hi_xy: np.ndarray) -> np.ndarray:
+def box_polygon(lo_xy: ArrayLike, hi_xy: ArrayLike) -> np.ndarray:
     """Axis-aligned rectangle as a ccw polygon.
 
     Args:

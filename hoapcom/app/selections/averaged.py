@@ -23,6 +23,7 @@ averaged policy is not selected on the number it reports.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -65,8 +66,8 @@ def tail_applies(config: RunConfig) -> bool:
 
 
 def tail_states(
-    evals: list[list[Any]],
-    learners: list[dict[str, Any] | None],
+    evals: Sequence[Sequence[Any]],
+    learners: Sequence[dict[str, Any] | None],
     episodes: int,
     fraction: float,
 ) -> list[dict[str, Any]]:

@@ -19,13 +19,12 @@ _SPARSE_ONLY_BACKENDS = frozenset({"osqp", "scs", "clarabel", "highs", "piqp", "
 
 
 def no_solution_error(backend: str, reason: str) -> NoSolutionFound:
-    exc = NoSolutionFound(
+    return NoSolutionFound(
         f"QP backend {backend!r} found no solution: {reason}. Check the joint limits and the "
-        "commanded velocities, or set on_failure='damped_least_squares'"
+        "commanded velocities, or set on_failure='damped_least_squares'",
+        backend=backend,
+        reason=reason,
     )
-    exc.backend = backend  # type: ignore[attr-defined]
-    exc.reason = reason  # type: ignore[attr-defined]
-    return exc
 
 
 def _backend_reason(sol: qpsolvers.Solution) -> str:
