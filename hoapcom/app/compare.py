@@ -2,7 +2,8 @@
 (:func:`write_comparison`; the command line ``python -m hoapcom.compare OUT_DIR RUN [RUN ...]``
 is :mod:`hoapcom.app.compare_cli`).
 
-For each run folder (written by ``python -m hoapcom.train``) the table gives the learner, the
+For each run folder (written by ``python -m hoapcom.train``) the table gives the learner (with
+its training rules and the balance controller's settings where they are not the defaults), the
 training episodes per seed, the final deterministic policies' ratio to the hold baseline
 (mean +- population std over seeds, and how many stood under the run's rule), the episodes to
 2.0x and 2.3x per seed (the first deterministic play at that ratio that stood:
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from hoapcom.app.analysis import moving_average
-from hoapcom.app.config import RunConfig
+from hoapcom.app.config import RunConfig, setting_word
 from hoapcom.app.plotting import average_label, integer_ticks, plot_window, save_figure
 from hoapcom.app.run_folder import RunFolder, write_text_atomic
 from hoapcom.app.summary import RATIO_MILESTONES
@@ -99,6 +100,7 @@ def run_row(run: Path) -> dict[str, Any]:
             "max_foot_tilt_deg": cfg.task.max_foot_tilt_deg,
             "min_zmp_margin": cfg.task.min_zmp_margin,
         },
+        "controller": cfg.controller_changes(),
         "seeds": seeds,
         "task": cfg.task.kind,
         "worlds": cfg.uncertainty.worlds,  # 0: scored in the nominal world alone
@@ -204,9 +206,11 @@ def _hours(s: float | None) -> str:
 
 
 def _kind(row: dict[str, Any]) -> str:
-    """The learner, its training rules that are not the judged ones, and its objective when
-    that is not the nominal world alone."""
+    """The learner, its training rules that are not the judged ones, the balance controller's
+    settings that are not the defaults, and its objective when that is not the nominal world
+    alone."""
     kind = str(row["learner"]) + rule_words(row.get("rule") or {})
+    kind += "".join(f", {k} = {setting_word(v)}" for k, v in (row.get("controller") or {}).items())
     if row.get("worlds"):
         draw, how = str(row.get("training_draw")), str(row["aggregate"])
         kind += " " + objective_words(row["worlds"], draw, how, row.get("cvar_fraction"))

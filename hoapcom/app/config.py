@@ -53,6 +53,7 @@ __all__ = [
     "RunConfig",
     "RunConfigError",
     "merge_config",
+    "setting_word",
 ]
 
 # The paper's Fig. 6: snapshots of the punch at these times [s].
@@ -260,6 +261,18 @@ class RunConfig(Config):
             diffs.append("run.state_x_range_m")
         return diffs
 
+    def controller_changes(self) -> dict[str, Any]:
+        """The balance controller's settings that differ from the defaults, by dotted name
+        ("balance.compensation.measured_zmp_gain": 0.5, ...); {} for the paper's controller."""
+        mine, default = self.to_dict()["balance"], RunConfig().to_dict()["balance"]
+        out: dict[str, Any] = {}
+        for key in _diff_keys(mine, default):
+            value: Any = mine
+            for part in key.split("."):
+                value = value[part]
+            out[f"balance.{key}"] = value
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """The resolved configuration, JSON-serialisable, sections as in a TOML file."""
         balance = self.balance.to_dict()
@@ -334,6 +347,7 @@ class RunConfig(Config):
                 rule.append(
                     f"sole tilt <= {c.tilt_constraint_deg:g} deg a constraint of the search"
                 )
+            rule += [f"{k} = {setting_word(v)}" for k, v in self.controller_changes().items()]
             return (
                 f"{self.episodes_to_train} episodes ({self.generations} "
                 f"generation{'s' if self.generations != 1 else ''} of {c.population}) x seeds "
@@ -370,6 +384,11 @@ def full_dict() -> dict[str, Any]:
 
 def _default(name: str) -> Any:
     return next(f.default for f in dataclasses.fields(RunConfig) if f.name == name)
+
+
+def setting_word(value: Any) -> str:
+    """A setting's value as a run line writes it: floats in ``%g``, the rest as they print."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _diff_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:

@@ -567,3 +567,30 @@ def test_compare_tells_runs_of_one_learner_apart_by_their_seeds() -> None:
     assert _name({"learner": "cmaes", "seeds": [0], "rule": both}, shared=False) == (
         "cmaes, heel rule 1 deg, ZMP rule 12.5 mm"
     )
+
+
+def test_a_run_with_another_balance_controller_says_so_in_its_line_and_its_name() -> None:
+    from hoapcom.app.compare import _name
+
+    plain = _config("cmaes")
+    assert plain.controller_changes() == {}
+    assert "balance." not in plain.describe()
+    cfg = _config(
+        "cmaes",
+        "balance.compensation.measured_zmp_gain=0.5",
+        "balance.pid.derivative_on_measurement=false",
+    )
+    changes = cfg.controller_changes()
+    assert changes == {
+        "balance.compensation.measured_zmp_gain": 0.5,
+        "balance.pid.derivative_on_measurement": False,
+    }
+    assert "balance.compensation.measured_zmp_gain = 0.5" in cfg.describe()
+    assert "balance.pid.derivative_on_measurement = False" in cfg.describe()
+    row = {"learner": "cmaes", "seeds": [0], "controller": changes}
+    assert _name(row, shared=False) == (
+        "cmaes, balance.compensation.measured_zmp_gain = 0.5, "
+        "balance.pid.derivative_on_measurement = False"
+    )
+    # a row written before the controller was recorded reads as the default controller
+    assert _name({"learner": "cmaes", "seeds": [0]}, shared=False) == "cmaes"
