@@ -26,6 +26,7 @@ from hoapcom.control.redundancy import (
     RedundancyConfig,
     RedundancyProblem,
     RedundancySolver,
+    SolveStatus,
     TaskData,
     TaskInputError,
     support_polygon_inequality,
@@ -46,6 +47,13 @@ BACKENDS = list(qpsolvers.available_solvers)
 AGREE = 1e-6  # rad/s: closed form vs QP, every installed backend reaches it (see below)
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # OSQP status chatter
+
+
+def _status(solver: RedundancySolver) -> SolveStatus:
+    """The status of the solver's last solve (there must have been one)."""
+    status = solver.status()
+    assert status is not None, "no solve yet"
+    return status
 
 
 def random_tasks(
@@ -90,7 +98,7 @@ def test_qp_equals_closed_form_level1(backend: str, scale: str) -> None:
         qq = s.solve(TaskData(J1, v1))
         assert np.max(np.abs(qq - qc)) < AGREE
         assert np.max(np.abs(J1 @ qq - v1)) < 1e-9
-        assert s.status().formulation == "level1"
+        assert _status(s).formulation == "level1"
 
 
 @pytest.mark.parametrize("scale", ["unit", "robot"])
@@ -111,7 +119,7 @@ def test_qp_equals_closed_form_two_levels(backend: str, scale: str) -> None:
         worst = max(worst, float(np.max(np.abs(qq - qc))))
         assert np.max(np.abs(J1 @ qq - v1)) < 1e-9  # the CoM/feet task stays a hard equality
     assert worst < AGREE
-    assert s.status().formulation == "two-level"
+    assert _status(s).formulation == "two-level"
     assert s.fallback_count == 0
 
 
@@ -124,14 +132,14 @@ def test_qp_equals_damped_closed_form_soft_level1(backend: str, lam1: float) -> 
     for _ in range(20):
         J1, v1, J2, v2 = random_tasks(rng)
         assert np.max(np.abs(s.solve(TaskData(J1, v1)) - s.closed_form(TaskData(J1, v1)))) < AGREE
-        assert s.status().formulation == "level1-soft"
+        assert _status(s).formulation == "level1-soft"
         assert (
             np.max(
                 np.abs(s.solve(TaskData(J1, v1, J2, v2)) - s.closed_form(TaskData(J1, v1, J2, v2)))
             )
             < AGREE
         )
-        assert s.status().formulation == "two-level-soft"
+        assert _status(s).formulation == "two-level-soft"
 
 
 def test_hessian_properties_of_the_derivation() -> None:
@@ -173,7 +181,7 @@ def test_level1_residual_is_zero(with_secondary: bool) -> None:
         J1, v1, J2, v2 = random_tasks(rng)
         q = s.solve(TaskData(J1, v1, *((J2, v2) if with_secondary else ())))
         assert np.max(np.abs(J1 @ q - v1)) < 1e-10
-        assert s.status().primary_residual < 1e-10
+        assert _status(s).primary_residual < 1e-10
 
 
 def test_level1_minimises_the_weighted_norm() -> None:
@@ -213,8 +221,8 @@ def test_secondary_task_achieved_exactly_when_feasible() -> None:
         assert np.max(np.abs(J2 @ q - v2)) < 1e-9
         assert np.max(np.abs(J1 @ q - v1)) < 1e-10
         q = qp.solve(TaskData(J1, v1, J2, v2))
-        assert qp.status().secondary_residual < 1e-6
-        assert qp.status().primary_residual < 1e-9
+        assert _status(qp).secondary_residual < 1e-6
+        assert _status(qp).primary_residual < 1e-9
     # undamped closed form: J~ has full row rank, so the fist task is met to rounding
     J1, v1, J2, v2 = random_tasks(rng)
     q = cf.closed_form(TaskData(J1, v1, J2, v2), damping_secondary=0.0)
@@ -261,7 +269,7 @@ def test_qp_keeps_velocity_bounds_the_closed_form_violates(backend: str) -> None
         cap = 0.7 * np.max(np.abs(q_cf))
         lb, ub = np.full(N, -cap), np.full(N, cap)
         cf.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
-        assert cf.status().bound_violation > 0.0  # the closed form ignores them
+        assert _status(cf).bound_violation > 0.0  # the closed form ignores them
         try:
             q_ref = ref.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         except NoSolutionFound:
@@ -270,7 +278,7 @@ def test_qp_keeps_velocity_bounds_the_closed_form_violates(backend: str) -> None
         solved += 1
         assert np.all(q >= lb) and np.all(q <= ub)
         assert np.max(np.abs(J1 @ q - v1)) < 1e-9
-        st = s.status()
+        st = _status(s)
         assert st.bound_violation == 0.0
         assert len(st.at_lower) + len(st.at_upper) >= 1
         assert np.max(np.abs(q - q_ref)) < 1e-6
@@ -321,14 +329,14 @@ def test_infeasible_qp_raises_then_falls_back(backend: str) -> None:
     assert err.value.backend == backend
     assert backend in str(err.value)
     assert isinstance(err.value, SolverError) and isinstance(err.value, HoapcomError)
-    assert s.status().fallback_used is False
-    assert math.isnan(s.status().primary_residual)
+    assert _status(s).fallback_used is False
+    assert math.isnan(_status(s).primary_residual)
     fb = make(qp_backend=backend, on_failure="damped_least_squares")
     for i in range(3):
         q = fb.solve(TaskData(J1, v1, J2, v2, lb=lb, ub=ub))
         assert np.all(np.isfinite(q)) and np.all(q >= lb) and np.all(q <= ub)
         assert fb.fallback_count == i + 1
-    st = fb.status()
+    st = _status(fb)
     assert st.fallback_used and st.backend == "damped_least_squares" and st.fallback_count == 3
     assert "found no solution" in st.reason
     assert "fallback used: True (total 3)" in fb.dump_status(file=None)
@@ -351,7 +359,7 @@ def test_support_polygon_inequality_with_soft_level1() -> None:
     soft = make(damping_primary=0.05)
     q = soft.solve(TaskData(J1, v1, J2, v2, G=G, h=h))
     assert np.all(G @ q <= h + 1e-9)
-    assert 0 in soft.status().active_inequalities
+    assert 0 in _status(soft).active_inequalities
     with pytest.raises(NoSolutionFound):  # hard CoM task vs the bound: infeasible, not ignored
         make().solve(TaskData(J1, v1, J2, v2, G=G, h=h))
 
@@ -467,7 +475,7 @@ def test_rank_deficient_primary_task() -> None:
     fb = make(on_failure="damped_least_squares")
     q = fb.solve(TaskData(J1, v1, J2, v2))
     assert np.all(np.isfinite(q)) and fb.fallback_count == 1
-    assert "singular" in fb.status().reason
+    assert "singular" in _status(fb).reason
     q_soft = make(damping_primary=1e-2).solve(
         TaskData(J1, v1, J2, v2)
     )  # damping handles it directly
@@ -504,7 +512,7 @@ def test_status_and_dump_status() -> None:
     q_cf = s.closed_form(TaskData(J1, v1, J2, v2))
     cap = 0.8 * np.max(np.abs(q_cf))
     s.solve(TaskData(J1, v1, J2, v2, lb=np.full(N, -cap), ub=np.full(N, cap)))
-    st = s.status()
+    st = _status(s)
     assert st.backend == "daqp" and st.solver == "qp" and not st.fallback_used
     assert st.primary_residual < 1e-9 and st.secondary_residual > 0.0
     assert st.at_lower or st.at_upper
