@@ -206,9 +206,8 @@ def _hours(s: float | None) -> str:
 
 
 def _kind(row: dict[str, Any]) -> str:
-    """The learner, its training rules that are not the judged ones, the balance controller's
-    settings that are not the defaults, and its objective when that is not the nominal world
-    alone."""
+    """The learner, its training rules and controller settings other than the judged ones and
+    the defaults, and its objective when that is not the nominal world alone."""
     kind = str(row["learner"]) + rule_words(row.get("rule") or {})
     kind += "".join(f", {k} = {setting_word(v)}" for k, v in (row.get("controller") or {}).items())
     if row.get("worlds"):
